@@ -1,0 +1,121 @@
+"""``halo bench offline``: every method on the same instances, CSV and markdown side by side."""
+
+from __future__ import annotations
+
+import csv
+import shlex
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from halo_vrp.bench.suites import SUITES, Setting
+from halo_vrp.errors import HaloError
+from halo_vrp.solve import solve
+
+
+@dataclass(frozen=True)
+class MethodRow:
+    """A benchmarked configuration: a solve method, its search limit and a polish budget."""
+
+    method: str
+    time_limit_s: float = 10.0
+    polish_s: float = 0.0
+
+
+def polish_budget(num_tasks: int) -> float:
+    """Polish seconds scaled with size: 0.5 s at 100 tasks, 1.5 s from 1000 tasks on."""
+    return float(np.clip(num_tasks / 1000 * 1.5, 0.5, 1.5))
+
+
+ROWS = {
+    "ortools-1s": MethodRow("ortools", time_limit_s=1.0),
+    "ortools-10s": MethodRow("ortools", time_limit_s=10.0),
+    "sweep": MethodRow("sweep"),
+    "sweep+polish": MethodRow("sweep", polish_s=-1.0),  # -1: polish_budget(n)
+}
+DEFAULT_ROWS = ("ortools-1s", "sweep", "sweep+polish")
+
+
+def run_offline(
+    suite: str,
+    data_dir: Path,
+    out_dir: Path,
+    methods: list[str] | None = None,
+    instances: int | None = None,
+    seed: int = 0,
+) -> Path:
+    """Run a suite, write ``out_dir/<suite>.csv`` (one line per run) and ``<suite>.md``."""
+    if suite not in SUITES:
+        raise HaloError(f"unknown suite {suite!r}; choose from {', '.join(sorted(SUITES))}")
+    names = list(methods or DEFAULT_ROWS)
+    unknown = [name for name in names if name not in ROWS]
+    if unknown:
+        raise HaloError(f"unknown method row {unknown[0]!r}; choose from {', '.join(ROWS)}")
+    settings = SUITES[suite](data_dir, instances, seed)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    records = []
+    total = sum(len(s.instances) for s in settings) * len(names)
+    with tqdm(total=total, desc=f"bench {suite}", unit="run", file=sys.stderr) as bar:
+        for setting in settings:
+            for inst in setting.instances:
+                for name in names:
+                    row = ROWS[name]
+                    polish = polish_budget(inst.num_tasks) if row.polish_s < 0 else row.polish_s
+                    sol = solve(
+                        inst, row.method, time_limit_s=row.time_limit_s, polish_s=polish, seed=seed
+                    )
+                    records.append(
+                        {
+                            "suite": suite,
+                            "setting": setting.label,
+                            "instance": inst.name,
+                            "method": name,
+                            "makespan": sol.makespan(),
+                            "lower_bound": sol.lower_bound(),
+                            "runtime_s": sol.runtime_s,
+                            "empty_routes": sum(len(r) == 0 for r in sol.routes),
+                        }
+                    )
+                    bar.update()
+    csv_path = out_dir / f"{suite}.csv"
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(records[0]))
+        writer.writeheader()
+        writer.writerows(records)
+    md_path = out_dir / f"{suite}.md"
+    md_path.write_text(markdown_table(suite, settings, names, records))
+    return md_path
+
+
+def markdown_table(
+    suite: str, settings: list[Setting], names: list[str], records: list[dict]
+) -> str:
+    """Mean makespan (mean seconds) per setting and method, lower bound and references beside."""
+    refs = sorted({key for s in settings for key in s.references})
+    head = ["setting", "instances", "lower bound", *names, *refs]
+    lines = [
+        f"# Offline suite `{suite}`",
+        "",
+        f"Command: `halo {' '.join(shlex.quote(a) for a in sys.argv[1:])}`",
+        "",
+        "Mean makespan (mean wall seconds per instance); lower bound of SPEC section 1.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for setting in settings:
+        rows = [r for r in records if r["setting"] == setting.label]
+        cells = [setting.label, str(len(setting.instances))]
+        cells.append(f"{np.mean([r['lower_bound'] for r in rows if r['method'] == names[0]]):.4f}")
+        for name in names:
+            mine = [r for r in rows if r["method"] == name]
+            mk = np.mean([r["makespan"] for r in mine])
+            t = np.mean([r["runtime_s"] for r in mine])
+            empty = sum(r["empty_routes"] for r in mine)
+            cells.append(f"{mk:.4f} ({t:.2f}s)" + (f" [{empty} empty]" if empty else ""))
+        cells += [f"{setting.references[k]:.4f}" if k in setting.references else "" for k in refs]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,197 @@
+"""The ``halo`` command line: solve, generate, bench (and train, simulate as they land).
+
+Library code never prints; this module does. Every :class:`HaloError` becomes one line on
+stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from halo_vrp.errors import HaloError
+
+
+def default_benchmarks() -> Path:
+    """``../shared/benchmarks`` beside the working directory or beside the repository."""
+    for root in (Path.cwd().parent, Path(__file__).resolve().parents[3]):
+        if (root / "shared" / "benchmarks").is_dir():
+            return root / "shared" / "benchmarks"
+    return Path("../shared/benchmarks")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _cmd_solve(args: argparse.Namespace) -> None:
+    from tqdm import tqdm
+
+    from halo_vrp import io
+    from halo_vrp.generate import generate
+    from halo_vrp.solve import solve
+
+    if args.instances:
+        instances = [inst for path in args.instances for inst in io.read(path, args.robots)]
+    else:  # the embedded default: a generated instance of the paper's training size
+        instances = [generate(100, args.robots or 10, seed=args.seed, name="default_n100_m10")]
+        print(f"no instance given: solving generated {instances[0].name}", file=sys.stderr)
+    out = Path(args.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for inst in tqdm(instances, desc="solving", unit="inst", disable=len(instances) < 2):
+        sol = solve(
+            inst,
+            args.method,
+            time_limit_s=args.time_limit,
+            polish_s=args.polish,
+            seed=args.seed,
+        )
+        io.write_json(out / f"{inst.name}.json", sol)
+        if args.sol:
+            io.write_sol(out / f"{inst.name}.sol", sol)
+        if args.plot:
+            from halo_vrp.plotting import save_solution_plot
+
+            save_solution_plot(sol, out / f"{inst.name}.png")
+        lb = sol.lower_bound()
+        rows.append((inst.name, sol.method, sol.makespan(), lb, sol.runtime_s))
+    print(_table(rows))
+    print(f"wrote {len(rows)} solution(s) to {out}")
+
+
+def _table(rows: list[tuple[str, str, float, float, float]]) -> str:
+    head = (
+        f"{'instance':<28} {'method':<16} {'makespan':>12} {'lower bd':>12}"
+        f" {'gap %':>7} {'time s':>8}"
+    )
+    lines = [head, "-" * len(head)]
+    for name, method, mk, lb, t in rows:
+        gap = 100.0 * (mk / lb - 1.0) if lb > 0 else 0.0
+        lines.append(f"{name:<28} {method:<16} {mk:>12.4f} {lb:>12.4f} {gap:>7.2f} {t:>8.3f}")
+    return "\n".join(lines)
+
+
+def _cmd_generate(args: argparse.Namespace) -> None:
+    from halo_vrp import io
+    from halo_vrp.generate import generate
+
+    out = Path(args.output)
+    instances = [
+        generate(
+            args.tasks,
+            args.robots,
+            seed=args.seed + i,
+            depot=args.depot,
+            distribution=args.distribution,
+        )
+        for i in range(args.count)
+    ]
+    if out.suffix == ".npz":
+        io.write_npz(out, instances)
+        print(f"wrote {len(instances)} instance(s) to {out}")
+        return
+    if out.suffix in io.TEXT_SUFFIXES:
+        if args.count != 1:
+            raise HaloError("several instances need an .npz output or a directory")
+        io.write_vrplib(out, instances[0])
+        print(f"wrote {out}")
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    for inst in instances:
+        io.write_vrplib(out / f"{inst.name}.vrp", inst)
+    print(f"wrote {len(instances)} instance(s) to {out}")
+
+
+def _cmd_bench(args: argparse.Namespace) -> None:
+    from halo_vrp.bench.offline import run_offline
+
+    run_offline(
+        suite=args.suite,
+        data_dir=Path(args.data),
+        out_dir=Path(args.output_dir),
+        methods=args.methods.split(",") if args.methods else None,
+        instances=args.instances,
+        seed=args.seed,
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from halo_vrp import __version__
+    from halo_vrp.generate import DEPOT_MODES, TASK_DISTRIBUTIONS
+    from halo_vrp.solve import DEFAULT_METHOD, METHODS
+
+    parser = argparse.ArgumentParser(prog="halo", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"halo-vrp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("solve", help="solve offline min-max instances, write solve JSON")
+    p.add_argument("instances", nargs="*", help=".vrp/.tsp/.npz files (none: a generated default)")
+    p.add_argument("--robots", type=_positive_int, help="fleet size (overrides VEHICLES)")
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(METHODS))
+    p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
+    p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--output-dir", required=True)
+    p.add_argument("--sol", action="store_true", help="also write VRPLIB .sol files")
+    p.add_argument("--plot", action="store_true", help="also write a PNG of the routes")
+    p.set_defaults(func=_cmd_solve)
+
+    p = sub.add_parser("generate", help="write random instances (.vrp files or an .npz batch)")
+    p.add_argument("--tasks", type=_positive_int, required=True)
+    p.add_argument("--robots", type=_positive_int, required=True)
+    p.add_argument("--depot", choices=DEPOT_MODES, default="centre")
+    p.add_argument("--distribution", choices=TASK_DISTRIBUTIONS, default="uniform")
+    p.add_argument("--count", type=_positive_int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--output", required=True, help="a .vrp/.tsp file, an .npz, or a directory")
+    p.set_defaults(func=_cmd_generate)
+
+    p = sub.add_parser("bench", help="benchmark suites")
+    bench = p.add_subparsers(dest="bench_kind", required=True)
+    b = bench.add_parser("offline", help="every offline method on the same instances")
+    from halo_vrp.bench.suites import SUITES
+
+    b.add_argument("--suite", choices=sorted(SUITES), required=True)
+    b.add_argument("--data", default=str(default_benchmarks()), help="folder of the shared sets")
+    b.add_argument("--methods", help="comma-separated method rows (default: all of the suite)")
+    b.add_argument("--instances", type=_positive_int, help="instances per setting (default: all)")
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--output-dir", default="bench_out")
+    b.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except HaloError as exc:
+        print(f"halo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("halo: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""A solution: one ordered route per robot, with its lengths, makespan and validity check."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from halo_vrp.errors import HaloError
+from halo_vrp.instance import Instance
+
+
+def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
+    """Length of the path ``start -> points[0] -> ... -> points[-1] -> end``.
+
+    An empty route has length 0 (the robot stays home), as SPEC section 1 says.
+    """
+    if len(points) == 0:
+        return 0.0
+    path = np.concatenate([start[None], points, end[None]])
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+@dataclass
+class Solution:
+    """Routes for an instance.
+
+    Parameters
+    ----------
+    instance
+        The problem solved.
+    routes
+        ``routes[i]`` holds robot ``i``'s task indices (rows of ``instance.tasks``) in visiting
+        order; ``len(routes) == instance.num_robots``.
+    method, runtime_s, seed
+        How it was made, recorded in the solve JSON.
+    """
+
+    instance: Instance
+    routes: list[np.ndarray]
+    method: str = ""
+    runtime_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.routes = [np.asarray(r, dtype=np.int64).reshape(-1) for r in self.routes]
+
+    def route_lengths(self) -> np.ndarray:
+        """Closed-route length of each robot, shape ``(M,)``, in instance units."""
+        inst = self.instance
+        starts, ends = inst.robot_starts, inst.robot_depots
+        return np.array(
+            [route_length(starts[i], ends[i], inst.tasks[r]) for i, r in enumerate(self.routes)]
+        )
+
+    def makespan(self) -> float:
+        lengths = self.route_lengths()
+        return float(lengths.max()) if len(lengths) else 0.0
+
+    def lower_bound(self) -> float:
+        return self.instance.lower_bound()
+
+    def validate(self) -> None:
+        """Raise :class:`HaloError` unless every task is in exactly one route."""
+        inst = self.instance
+        if len(self.routes) != inst.num_robots:
+            raise HaloError(f"{len(self.routes)} routes for {inst.num_robots} robots")
+        flat = np.concatenate(self.routes) if self.routes else np.zeros(0, np.int64)
+        if len(flat) and (flat.min() < 0 or flat.max() >= inst.num_tasks):
+            raise HaloError("a route holds a task index outside the instance")
+        counts = np.bincount(flat, minlength=inst.num_tasks)
+        if (counts == 0).any():
+            raise HaloError(f"task {int(np.argmin(counts))} is in no route")
+        if (counts > 1).any():
+            raise HaloError(f"task {int(np.argmax(counts))} is in {int(counts.max())} routes")
+
+    def to_dict(self) -> dict:
+        """The solve JSON of SPEC section 2 (node ids of the input file, depots left out)."""
+        lengths = self.route_lengths()
+        return {
+            "instance": self.instance.name,
+            "method": self.method,
+            "num_robots": self.instance.num_robots,
+            "makespan": float(lengths.max()) if len(lengths) else 0.0,
+            "lower_bound": self.lower_bound(),
+            "routes": [self.instance.task_ids[r].tolist() for r in self.routes],
+            "route_lengths": lengths.tolist(),
+            "runtime_s": float(self.runtime_s),
+            "seed": int(self.seed),
+        }
