@@ -1,0 +1,64 @@
+"""Route plots in the style of PyVRP's ``plot_solution``: one function, ``ax=None``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless by default: robots and CI machines have no display
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from halo_vrp.solution import Solution  # noqa: E402
+
+
+def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = True) -> plt.Axes:
+    """Draw each robot's closed route in its own colour, depots as red squares.
+
+    Parameters
+    ----------
+    solution
+        The routes to draw (instance units).
+    ax
+        Axes to draw on; a new figure's when ``None``.
+    title
+        Put the instance name and makespan above the plot.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 6))
+    inst = solution.instance
+    cmap = plt.get_cmap("tab20" if inst.num_robots > 10 else "tab10")
+    lengths = solution.route_lengths()
+    longest = int(np.argmax(lengths)) if len(lengths) else -1
+    ax.scatter(*inst.tasks.T, s=8, c="0.4", zorder=2)
+    for i, route in enumerate(solution.routes):
+        if len(route) == 0:
+            continue
+        path = np.concatenate(
+            [inst.robot_starts[i : i + 1], inst.tasks[route], inst.robot_depots[i : i + 1]]
+        )
+        ax.plot(
+            *path.T,
+            color=cmap(i % cmap.N),
+            lw=2.2 if i == longest else 1.1,
+            zorder=3,
+            label=f"robot {i}: {lengths[i]:.3f}" if inst.num_robots <= 12 else None,
+        )
+    ax.scatter(*inst.depots.T, marker="s", s=60, c="red", zorder=4, label="depot")
+    if title:
+        ax.set_title(f"{inst.name}: makespan {solution.makespan():.4f} ({solution.method})")
+    ax.set_aspect("equal")
+    if inst.num_robots <= 12:
+        ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def save_solution_plot(solution: Solution, path: str | Path) -> None:
+    """Write :func:`plot_solution` to an image file and close the figure."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    plot_solution(solution, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

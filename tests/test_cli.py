@@ -1,0 +1,85 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from halo_vrp.cli import main
+
+
+def _error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "Traceback" not in err[0]
+    return err[0]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["solve", "nope.vrp", "--robots", "2"], "no such file"),
+        (["solve", "{data}/nan_coord.tsp", "--robots", "2"], "non-finite"),
+        (["solve", "{data}/bad_depot.vrp"], "unknown depot id"),
+        (["solve", "{data}/malformed.tsp", "--robots", "2"], "non-numeric"),
+        (["solve", "{data}/square.tsp"], "VEHICLES"),
+    ],
+)
+def test_bad_input_gives_one_error_line(tmp_path, data_dir, capsys, args, message):
+    args = [a.replace("{data}", str(data_dir)) for a in args] + ["--output-dir", str(tmp_path)]
+    assert main(args) == 2
+    line = _error_line(capsys)
+    assert line.startswith("halo: error:") and message in line
+
+
+def test_zero_robots_is_rejected(tmp_path, data_dir, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(
+            ["solve", str(data_dir / "square.tsp"), "--robots", "0", "--output-dir", str(tmp_path)]
+        )
+    assert exc.value.code != 0
+    assert "must be at least 1" in capsys.readouterr().err
+
+
+def test_generate_then_solve(tmp_path, capsys):
+    inst = tmp_path / "g.vrp"
+    assert main(["generate", "--tasks", "20", "--robots", "3", "--output", str(inst)]) == 0
+    out = tmp_path / "out"
+    assert main(["solve", str(inst), "--method", "sweep", "--output-dir", str(out), "--sol"]) == 0
+    data = json.loads((out / "g.json").read_text())
+    assert data["num_robots"] == 3
+    assert sorted(t for r in data["routes"] for t in r) == list(range(2, 22))
+    assert data["makespan"] >= data["lower_bound"]
+    assert (out / "g.sol").exists()
+    assert "makespan" in capsys.readouterr().out
+
+
+def test_generate_npz_batch(tmp_path):
+    path = tmp_path / "b.npz"
+    assert (
+        main(["generate", "--tasks", "8", "--robots", "2", "--count", "3", "--output", str(path)])
+        == 0
+    )
+    out = tmp_path / "out"
+    assert (
+        main(["solve", str(path), "--robots", "2", "--method", "sweep", "--output-dir", str(out)])
+        == 0
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["b_0.json", "b_1.json", "b_2.json"]
+
+
+def test_entry_point_runs_without_traceback(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "halo_vrp.cli",
+            "solve",
+            "missing.tsp",
+            "--output-dir",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "halo: error: missing.tsp: no such file"
