@@ -22,11 +22,18 @@ def _sweep(instance: Instance, time_limit_s: float, seed: int) -> Solution:
     return solve_sweep(instance, seed=seed)
 
 
+def _lkh(instance: Instance, time_limit_s: float, seed: int) -> Solution:
+    from halo_vrp.baselines.lkh_minmax import solve_lkh
+
+    return solve_lkh(instance, time_limit_s=time_limit_s, seed=seed)
+
+
 # name -> (instance, time_limit_s, seed) -> Solution; `halo` registers itself when its model
 # module is importable (see _halo below), so the core works without torch being loaded.
 METHODS: dict[str, Callable[[Instance, float, int], Solution]] = {
     "ortools": _ortools,
     "sweep": _sweep,
+    "lkh": _lkh,
 }
 DEFAULT_METHOD = "sweep"
 
