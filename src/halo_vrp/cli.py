@@ -60,9 +60,11 @@ def _cmd_solve(args: argparse.Namespace) -> None:
         sol = solve(
             inst,
             args.method,
-            time_limit_s=args.time_limit,
             polish_s=args.polish,
+            time_limit_s=args.time_limit,
             seed=args.seed,
+            samples=args.samples,
+            model=args.model,
         )
         io.write_json(out / f"{inst.name}.json", sol)
         if args.sol:
@@ -133,6 +135,18 @@ def _cmd_bench(args: argparse.Namespace) -> None:
     )
 
 
+def _cmd_train(args: argparse.Namespace) -> None:
+    from halo_vrp.train import TrainConfig, train
+
+    overrides = {"model": args.config, "seed": args.seed}
+    for key in ("steps", "batch_size", "samples", "threads"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    config = TrainConfig.quick(**overrides) if args.quick else TrainConfig(**overrides)
+    final = train(config, Path(args.output_dir), resume=args.resume, progress=True)
+    print(f"weights: {final}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from halo_vrp import __version__
     from halo_vrp.generate import DEPOT_MODES, TASK_DISTRIBUTIONS
@@ -148,6 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(METHODS))
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
+    p.add_argument("--samples", type=_positive_int, default=1, help="halo: best of K samples")
+    p.add_argument("--model", default="default", help="halo: default, paper or a .pt path")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output-dir", required=True)
     p.add_argument("--sol", action="store_true", help="also write VRPLIB .sol files")
@@ -163,6 +179,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output", required=True, help="a .vrp/.tsp file, an .npz, or a directory")
     p.set_defaults(func=_cmd_generate)
+
+    p = sub.add_parser("train", help="train a HALO allocator (REINFORCE + depot curriculum)")
+    p.add_argument("--config", choices=("default", "paper"), default="default")
+    p.add_argument("--steps", type=_positive_int)
+    p.add_argument("--batch-size", type=_positive_int, help="instances per step")
+    p.add_argument("--samples", type=_positive_int, help="allocations sampled per instance")
+    p.add_argument("--threads", type=_positive_int, help="torch and numba threads")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="a seconds-long run (CI, smoke tests)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument("--output-dir", required=True)
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("bench", help="benchmark suites")
     bench = p.add_subparsers(dest="bench_kind", required=True)

@@ -2,69 +2,118 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
 
 
-def _ortools(instance: Instance, time_limit_s: float, seed: int) -> Solution:
+@dataclass(frozen=True)
+class SolveOptions:
+    """What the methods may use; each reads only its own fields.
+
+    Parameters
+    ----------
+    time_limit_s
+        Search limit of the searching methods (OR-Tools, LKH); constructions ignore it.
+    seed
+        Seeds every random choice; same seed, same solution.
+    samples
+        HALO: 1 for greedy decoding, ``K > 1`` for the best of greedy and ``K`` samples.
+    model
+        HALO weights: a shipped name (``default``, ``paper``) or a checkpoint path.
+    """
+
+    time_limit_s: float = 10.0
+    seed: int = 0
+    samples: int = 1
+    model: str = "default"
+
+    def __post_init__(self) -> None:
+        if not self.time_limit_s > 0:
+            raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
+        if self.samples < 1:
+            raise HaloError(f"samples must be at least 1, got {self.samples}")
+
+
+def _ortools(instance: Instance, opts: SolveOptions) -> Solution:
     from halo_vrp.baselines import solve_ortools
 
-    return solve_ortools(instance, time_limit_s=time_limit_s, seed=seed)
+    return solve_ortools(instance, time_limit_s=opts.time_limit_s, seed=opts.seed)
 
 
-def _sweep(instance: Instance, time_limit_s: float, seed: int) -> Solution:
+def _sweep(instance: Instance, opts: SolveOptions) -> Solution:
     from halo_vrp.baselines import solve_sweep
 
-    return solve_sweep(instance, seed=seed)
+    return solve_sweep(instance, seed=opts.seed)
 
 
-def _lkh(instance: Instance, time_limit_s: float, seed: int) -> Solution:
+def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
     from halo_vrp.baselines.lkh_minmax import solve_lkh
 
-    return solve_lkh(instance, time_limit_s=time_limit_s, seed=seed)
+    return solve_lkh(instance, time_limit_s=opts.time_limit_s, seed=opts.seed)
 
 
-# name -> (instance, time_limit_s, seed) -> Solution; `halo` registers itself when its model
-# module is importable (see _halo below), so the core works without torch being loaded.
-METHODS: dict[str, Callable[[Instance, float, int], Solution]] = {
-    "ortools": _ortools,
+@functools.lru_cache(maxsize=4)
+def halo_model(name_or_path: str):
+    """Load HALO weights once per process: ``runtime_s`` excludes model loading (SPEC 2)."""
+    from halo_vrp.model import load_default_model, load_model
+
+    if name_or_path in ("default", "paper"):
+        return load_default_model(name_or_path)
+    return load_model(name_or_path)
+
+
+def _halo(instance: Instance, opts: SolveOptions) -> Solution:
+    from halo_vrp.policy import allocate
+
+    model = halo_model(opts.model)
+    decode = "greedy" if opts.samples == 1 else "sample"
+    return allocate(model, instance, decode=decode, samples=opts.samples, seed=opts.seed)
+
+
+METHODS: dict[str, Callable[[Instance, SolveOptions], Solution]] = {
+    "halo": _halo,
     "sweep": _sweep,
+    "ortools": _ortools,
     "lkh": _lkh,
 }
-DEFAULT_METHOD = "sweep"
+DEFAULT_METHOD = "halo"
 
 
 def solve(
     instance: Instance,
     method: str = DEFAULT_METHOD,
     *,
-    time_limit_s: float = 10.0,
     polish_s: float = 0.0,
-    seed: int = 0,
+    **options,
 ) -> Solution:
     """Solve one instance with a named method, then polish it for ``polish_s`` seconds.
 
-    ``time_limit_s`` bounds the methods that search (OR-Tools); constructions ignore it.
-    The returned solution is validated and its ``runtime_s`` covers construction and polish.
+    ``options`` are the fields of :class:`SolveOptions`. The returned solution is validated;
+    its ``runtime_s`` covers construction and polish (not model loading).
     """
     if method not in METHODS:
         raise HaloError(f"unknown method {method!r}; choose from {', '.join(sorted(METHODS))}")
-    if polish_s < 0 or time_limit_s <= 0:
-        raise HaloError("time limits must be positive")
+    if not polish_s >= 0:
+        raise HaloError(f"polish time must be >= 0, got {polish_s}")
+    opts = SolveOptions(**options)
+    if method == "halo":
+        halo_model(opts.model)  # load before the clock starts
     start = time.perf_counter()
-    solution = METHODS[method](instance, time_limit_s, seed)
-    name = method
+    solution = METHODS[method](instance, opts)
+    name = solution.method or method
     if polish_s > 0:
         from halo_vrp.baselines import polish
 
-        solution = polish(solution, time_limit_s=polish_s, seed=seed)
-        name = f"{method}+polish"
+        solution = polish(solution, time_limit_s=polish_s, seed=opts.seed)
+        name = f"{name}+polish"
     solution.validate()
     solution.method = name
     solution.runtime_s = time.perf_counter() - start
-    solution.seed = seed
+    solution.seed = opts.seed
     return solution

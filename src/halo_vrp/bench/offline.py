@@ -22,7 +22,9 @@ class MethodRow:
 
     method: str
     time_limit_s: float = 10.0
-    polish_s: float = 0.0
+    polish_s: float = 0.0  # -1: polish_budget(n)
+    samples: int = 1
+    model: str = "default"
 
 
 def polish_budget(num_tasks: int) -> float:
@@ -34,9 +36,24 @@ ROWS = {
     "ortools-1s": MethodRow("ortools", time_limit_s=1.0),
     "ortools-10s": MethodRow("ortools", time_limit_s=10.0),
     "sweep": MethodRow("sweep"),
-    "sweep+polish": MethodRow("sweep", polish_s=-1.0),  # -1: polish_budget(n)
+    "sweep+polish": MethodRow("sweep", polish_s=-1.0),
+    "halo-paper": MethodRow("halo", model="paper"),
+    "halo-paper-x8": MethodRow("halo", model="paper", samples=8),
+    "halo": MethodRow("halo"),
+    "halo-x8": MethodRow("halo", samples=8),
+    "halo+polish": MethodRow("halo", polish_s=-1.0),
+    "halo-x8+polish": MethodRow("halo", samples=8, polish_s=-1.0),
 }
-DEFAULT_ROWS = ("ortools-1s", "sweep", "sweep+polish")
+DEFAULT_ROWS = (
+    "ortools-1s",
+    "sweep",
+    "sweep+polish",
+    "halo-paper",
+    "halo",
+    "halo-x8",
+    "halo+polish",
+    "halo-x8+polish",
+)
 
 
 def run_offline(
@@ -65,7 +82,13 @@ def run_offline(
                     row = ROWS[name]
                     polish = polish_budget(inst.num_tasks) if row.polish_s < 0 else row.polish_s
                     sol = solve(
-                        inst, row.method, time_limit_s=row.time_limit_s, polish_s=polish, seed=seed
+                        inst,
+                        row.method,
+                        polish_s=polish,
+                        time_limit_s=row.time_limit_s,
+                        seed=seed,
+                        samples=row.samples,
+                        model=row.model,
                     )
                     records.append(
                         {
