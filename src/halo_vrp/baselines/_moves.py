@@ -1,0 +1,458 @@
+"""Compiled route-state primitives and moves for the min-max local search in ``polish``.
+
+The state is a set of arrays shared by every function here (all node indices are rows of ``xy``):
+
+- ``xy``: ``(N + 2M, 2)``: tasks, then robot ``r``'s start at ``N + r``, its end at ``N + M + r``.
+- ``seq``: ``(M, N + 2)``: route ``r`` is ``seq[r, 0 .. size[r] + 1]``, its start and end node
+  bracketing its tasks at positions ``1 .. size[r]``.
+- ``size``: ``(M,)``; ``cum``: ``(M, N + 2)``, path length from the start to each position;
+  ``length``: ``(M,)``, the route length (0 for an empty route, as SPEC section 1 says, even when
+  start and end differ; ``cum[r, size[r] + 1]`` is always the start-to-end path length);
+  ``route_of``, ``pos``: ``(N,)``, where each task is (``-1`` while removed).
+- ``touched``: ``(M,)`` bool, set on every route a move changes, so callers copy only those.
+
+A move between two routes is accepted when it improves the pair's sorted lengths
+lexicographically: the longer of the two gets shorter, or it stays and their sum drops. Each
+accepted move lowers the sorted vector of all route lengths, so the makespan never grows and the
+search ends.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+EPS = 1e-10
+FULL_SCAN = 40  # routes up to this many tasks are searched pair by pair, larger ones by neighbours
+
+
+@njit(cache=True, inline="always")
+def dist(xy, a, b):
+    dx = xy[a, 0] - xy[b, 0]
+    dy = xy[a, 1] - xy[b, 1]
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def randint(rng, n):
+    """Uniform integer in ``[0, n)`` from a 64-bit LCG whose state is ``rng[0]`` (wraps)."""
+    s = rng[0] * 6364136223846793005 + 1442695040888963407
+    rng[0] = s
+    return ((s >> 33) & 0x7FFFFFFF) % n
+
+
+@njit(cache=True)
+def uniform(rng):
+    return randint(rng, 1 << 30) / float(1 << 30)
+
+
+@njit(cache=True)
+def refresh(xy, seq, size, cum, length, route_of, pos, touched, r):
+    """Recompute route ``r``'s prefix lengths, length and task index after any edit."""
+    s = size[r]
+    cum[r, 0] = 0.0
+    for p in range(1, s + 2):
+        cum[r, p] = cum[r, p - 1] + dist(xy, seq[r, p - 1], seq[r, p])
+        if p <= s:
+            t = seq[r, p]
+            route_of[t] = r
+            pos[t] = p
+    length[r] = cum[r, s + 1] if s > 0 else 0.0
+    touched[r] = True
+
+
+@njit(cache=True, inline="always")
+def accepts(old_a, old_b, new_a, new_b):
+    """Gain of a two-route move, or a value <= 0 when the pair-lexicographic rule refuses it."""
+    om = max(old_a, old_b)
+    nm = max(new_a, new_b)
+    saved = old_a + old_b - new_a - new_b
+    if nm < om - EPS:
+        return 2.0 * (om - nm) + saved + EPS
+    if nm <= om and saved > EPS:
+        return saved
+    return -1.0
+
+
+@njit(cache=True)
+def _copy_back(seq, r, buf, n):
+    for p in range(n):
+        seq[r, p] = buf[p]
+
+
+@njit(cache=True)
+def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, empties, buf, buf2):
+    """Apply the best improving move taking task ``u`` to another route; return it or -1.
+
+    Candidates: relocate the segment of 1-3 tasks starting at ``u`` next to one of ``u``'s
+    ``k`` nearest tasks ``v`` in another route (both sides, both orientations) or into an empty
+    route; swap ``u`` with ``v`` or a neighbour of ``v``; 2-opt* joining ``u`` and ``v`` (tails
+    exchanged, each route keeping its own end depot).
+    """
+    a = route_of[u]
+    pu = pos[u]
+    sa = size[a]
+    la = length[a]
+    ea = seq[a, sa + 1]
+    best = 0.0
+    kind = -1
+    bb = -1
+    p1 = 0
+    p2 = 0
+    p3 = 0
+    for kk in range(k + len(empties)):
+        if kk < k:
+            v = knn[u, kk]
+            b = route_of[v]
+            if b == a or b < 0:
+                continue
+            pv = pos[v]
+        else:
+            b = empties[kk - k]
+            if size[b] != 0:
+                continue
+            v = -1
+            pv = 1
+        sb = size[b]
+        lb = length[b]
+        # relocate a segment u .. seq[a, pu + l - 1]
+        for ln in range(1, 4):
+            kend = pu + ln - 1
+            if kend > sa:
+                break
+            pp = seq[a, pu - 1]
+            nn = seq[a, kend + 1]
+            last = seq[a, kend]
+            internal = cum[a, kend] - cum[a, pu]
+            na = 0.0
+            if sa - ln > 0:
+                na = cum[a, sa + 1] - dist(xy, pp, u) - dist(xy, last, nn) + dist(xy, pp, nn)
+                na -= internal
+            for gi in range(2 if v >= 0 else 1):
+                g = pv + gi
+                x = seq[b, g - 1]
+                y = seq[b, g]
+                base = cum[b, sb + 1] - dist(xy, x, y) + internal
+                for rev in range(2):
+                    if rev == 0:
+                        nb = base + dist(xy, x, u) + dist(xy, last, y)
+                    else:
+                        nb = base + dist(xy, x, last) + dist(xy, u, y)
+                    gain = accepts(la, lb, na, nb)
+                    if gain > best:
+                        best = gain
+                        kind = 0
+                        bb = b
+                        p1 = ln
+                        p2 = g
+                        p3 = rev
+        if v < 0:
+            continue
+        # swap u with v, or with the task before or after v
+        ap = seq[a, pu - 1]
+        an = seq[a, pu + 1]
+        for off in range(-1, 2):
+            j = pv + off
+            if j < 1 or j > sb:
+                continue
+            w = seq[b, j]
+            bp = seq[b, j - 1]
+            bn = seq[b, j + 1]
+            na = cum[a, sa + 1] - dist(xy, ap, u) - dist(xy, u, an) + dist(xy, ap, w)
+            na += dist(xy, w, an)
+            nb = cum[b, sb + 1] - dist(xy, bp, w) - dist(xy, w, bn) + dist(xy, bp, u)
+            nb += dist(xy, u, bn)
+            gain = accepts(la, lb, na, nb)
+            if gain > best:
+                best = gain
+                kind = 1
+                bb = b
+                p1 = j
+        # 2-opt*, u then v: a' = a[..pu] + b[pv..sb] + ea, b' = b[..pv-1] + a[pu+1..sa] + eb
+        eb = seq[b, sb + 1]
+        na = cum[a, pu] + dist(xy, u, v) + cum[b, sb] - cum[b, pv] + dist(xy, seq[b, sb], ea)
+        x = seq[b, pv - 1]
+        nb = 0.0
+        if pv - 1 + sa - pu > 0:
+            if pu < sa:
+                nb = cum[b, pv - 1] + dist(xy, x, seq[a, pu + 1]) + cum[a, sa] - cum[a, pu + 1]
+                nb += dist(xy, seq[a, sa], eb)
+            else:
+                nb = cum[b, pv - 1] + dist(xy, x, eb)
+        gain = accepts(la, lb, na, nb)
+        if gain > best:
+            best = gain
+            kind = 2
+            bb = b
+            p1 = pv
+        # 2-opt*, v then u: b' = b[..pv] + a[pu..sa] + eb, a' = a[..pu-1] + b[pv+1..sb] + ea
+        nb = cum[b, pv] + dist(xy, v, u) + cum[a, sa] - cum[a, pu] + dist(xy, seq[a, sa], eb)
+        x = seq[a, pu - 1]
+        na = 0.0
+        if pu - 1 + sb - pv > 0:
+            if pv < sb:
+                na = cum[a, pu - 1] + dist(xy, x, seq[b, pv + 1]) + cum[b, sb] - cum[b, pv + 1]
+                na += dist(xy, seq[b, sb], ea)
+            else:
+                na = cum[a, pu - 1] + dist(xy, x, ea)
+        gain = accepts(la, lb, na, nb)
+        if gain > best:
+            best = gain
+            kind = 3
+            bb = b
+            p1 = pv
+    if kind < 0:
+        return -1
+    b = bb
+    sb = size[b]
+    if kind == 0:
+        ln, g, rev = p1, p2, p3
+        n = 0
+        for p in range(g):
+            buf[n] = seq[b, p]
+            n += 1
+        for q in range(ln):
+            buf[n] = seq[a, pu + q] if rev == 0 else seq[a, pu + ln - 1 - q]
+            n += 1
+        for p in range(g, sb + 2):
+            buf[n] = seq[b, p]
+            n += 1
+        _copy_back(seq, b, buf, n)
+        size[b] = sb + ln
+        for p in range(pu + ln, sa + 2):
+            seq[a, p - ln] = seq[a, p]
+        size[a] = sa - ln
+    elif kind == 1:
+        w = seq[b, p1]
+        seq[a, pu] = w
+        seq[b, p1] = u
+    else:
+        if kind == 2:
+            ca, pa, cb, pb = a, pu, b, p1  # route ca keeps ..pa and takes cb's tail from pb
+        else:
+            ca, pa, cb, pb = b, p1, a, pu
+        sca = size[ca]
+        scb = size[cb]
+        n = 0
+        for p in range(pa + 1):
+            buf[n] = seq[ca, p]
+            n += 1
+        for p in range(pb, scb + 1):
+            buf[n] = seq[cb, p]
+            n += 1
+        buf[n] = seq[ca, sca + 1]
+        n += 1
+        m2 = 0
+        for p in range(pb):
+            buf2[m2] = seq[cb, p]
+            m2 += 1
+        for p in range(pa + 1, sca + 1):
+            buf2[m2] = seq[ca, p]
+            m2 += 1
+        buf2[m2] = seq[cb, scb + 1]
+        m2 += 1
+        _copy_back(seq, ca, buf, n)
+        _copy_back(seq, cb, buf2, m2)
+        size[ca] = n - 2
+        size[cb] = m2 - 2
+    refresh(xy, seq, size, cum, length, route_of, pos, touched, a)
+    refresh(xy, seq, size, cum, length, route_of, pos, touched, b)
+    return b
+
+
+@njit(cache=True)
+def intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf):
+    """2-opt and or-opt (segments of 1-3, both orientations) on route ``r`` to a local optimum.
+
+    Returns whether the route changed.
+    """
+    changed = False
+    improved = True
+    while improved:
+        improved = False
+        s = size[r]
+        full = s <= FULL_SCAN
+        for i in range(1, s + 1):
+            u = seq[r, i]
+            ncand = s if full else k
+            for c in range(ncand):
+                if full:
+                    j = c + 1
+                    if j == i:
+                        continue
+                else:
+                    v = knn[u, c]
+                    if route_of[v] != r:
+                        continue
+                    j = pos[v]
+                lo = min(i, j)
+                hi = max(i, j)
+                # 2-opt joining u and v through their successors: reverse lo+1 .. hi
+                if hi > lo + 1:
+                    x1 = seq[r, lo]
+                    x2 = seq[r, lo + 1]
+                    y1 = seq[r, hi]
+                    y2 = seq[r, hi + 1]
+                    delta = dist(xy, x1, y1) + dist(xy, x2, y2) - dist(xy, x1, x2)
+                    delta -= dist(xy, y1, y2)
+                    if delta < -EPS:
+                        _reverse(seq, r, lo + 1, hi)
+                        improved = True
+                        break
+                    # ... and through their predecessors: reverse lo .. hi-1
+                    x1 = seq[r, lo - 1]
+                    x2 = seq[r, lo]
+                    y1 = seq[r, hi - 1]
+                    y2 = seq[r, hi]
+                    delta = dist(xy, x1, y1) + dist(xy, x2, y2) - dist(xy, x1, x2)
+                    delta -= dist(xy, y1, y2)
+                    if delta < -EPS:
+                        _reverse(seq, r, lo, hi - 1)
+                        improved = True
+                        break
+                if _or_opt(r, i, j, xy, seq, size, buf):
+                    improved = True
+                    break
+            if improved:
+                refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+                changed = True
+                break
+    return changed
+
+
+@njit(cache=True)
+def _reverse(seq, r, i, j):
+    while i < j:
+        t = seq[r, i]
+        seq[r, i] = seq[r, j]
+        seq[r, j] = t
+        i += 1
+        j -= 1
+
+
+@njit(cache=True)
+def _or_opt(r, i, j, xy, seq, size, buf):
+    """Move the segment of 1-3 tasks starting at position ``i`` next to position ``j``."""
+    s = size[r]
+    for ln in range(1, 4):
+        kend = i + ln - 1
+        if kend > s:
+            return False
+        if i <= j <= kend:
+            return False
+        pp = seq[r, i - 1]
+        nn = seq[r, kend + 1]
+        f = seq[r, i]
+        last = seq[r, kend]
+        removed = dist(xy, pp, nn) - dist(xy, pp, f) - dist(xy, last, nn)
+        for g in (j, j + 1):
+            if not (g <= i - 1 or g >= kend + 2):
+                continue
+            x = seq[r, g - 1]
+            y = seq[r, g]
+            base = removed - dist(xy, x, y)
+            for rev in range(2):
+                if rev == 0:
+                    delta = base + dist(xy, x, f) + dist(xy, last, y)
+                else:
+                    delta = base + dist(xy, x, last) + dist(xy, f, y)
+                if delta < -EPS:
+                    n = 0
+                    if g <= i - 1:
+                        for p in range(g):
+                            buf[n] = seq[r, p]
+                            n += 1
+                        n = _put_segment(seq, r, i, ln, rev, buf, n)
+                        for p in range(g, i):
+                            buf[n] = seq[r, p]
+                            n += 1
+                        for p in range(kend + 1, s + 2):
+                            buf[n] = seq[r, p]
+                            n += 1
+                    else:
+                        for p in range(i):
+                            buf[n] = seq[r, p]
+                            n += 1
+                        for p in range(kend + 1, g):
+                            buf[n] = seq[r, p]
+                            n += 1
+                        n = _put_segment(seq, r, i, ln, rev, buf, n)
+                        for p in range(g, s + 2):
+                            buf[n] = seq[r, p]
+                            n += 1
+                    _copy_back(seq, r, buf, n)
+                    return True
+    return False
+
+
+@njit(cache=True)
+def _put_segment(seq, r, i, ln, rev, buf, n):
+    for q in range(ln):
+        buf[n] = seq[r, i + q] if rev == 0 else seq[r, i + ln - 1 - q]
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def empty_routes(size):
+    ne = 0
+    for r in range(len(size)):
+        if size[r] == 0:
+            ne += 1
+    out = np.empty(ne, np.int64)
+    ne = 0
+    for r in range(len(size)):
+        if size[r] == 0:
+            out[ne] = r
+            ne += 1
+    return out
+
+
+@njit(cache=True)
+def local_search(
+    xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
+):
+    """Descend with inter-route and intra-route moves from the tasks flagged in ``active``.
+
+    Routes flagged in ``touched`` are first brought to an intra-route optimum; every route a move
+    changes gets its tasks flagged again, so the search ends with no active task.
+    """
+    m = len(size)
+    n_tasks = len(route_of)
+    for r in range(m):
+        if touched[r]:
+            intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf)
+    order = np.empty(n_tasks, np.int64)
+    empties = empty_routes(size)
+    while True:
+        cnt = 0
+        for t in range(n_tasks):
+            if active[t]:
+                order[cnt] = t
+                cnt += 1
+        if cnt == 0:
+            return
+        for i in range(cnt - 1, 0, -1):  # shuffle so that no task order is favoured
+            j = randint(rng, i + 1)
+            tmp = order[i]
+            order[i] = order[j]
+            order[j] = tmp
+        for c in range(cnt):
+            u = order[c]
+            if not active[u]:
+                continue
+            a = route_of[u]
+            b = inter_task(
+                u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, empties, buf, buf2
+            )
+            if b < 0:
+                active[u] = False
+                continue
+            for r in (a, b):
+                intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf)
+                for p in range(1, size[r] + 1):
+                    active[seq[r, p]] = True
+            if len(empties) > 0 or size[a] == 0 or size[b] == 0:
+                empties = empty_routes(size)

@@ -1,0 +1,292 @@
+"""Min-max local search that polishes any solution within a time or iteration budget.
+
+A descent with inter-route moves (relocate of 1-3 tasks, swap, 2-opt*) accepted under the
+pair-lexicographic rule of :mod:`halo_vrp.baselines._moves`, and intra-route 2-opt and or-opt,
+all restricted to each task's nearest tasks. The rest of the budget goes to an iterated local
+search: remove a task (half the time from the longest route) and its nearest tasks, reinsert
+them where they lengthen a route least without passing the makespan, descend again, and keep the
+result under a threshold that shrinks to zero over the budget.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+from halo_vrp.baselines._moves import (
+    EPS,
+    dist,
+    local_search,
+    randint,
+    refresh,
+    uniform,
+)
+from halo_vrp.solution import Solution
+
+
+@njit(cache=True)
+def _ruin(xy, seq, size, cum, length, route_of, pos, touched, knn, rng, qmax, removed):
+    """Take a task and up to ``qmax - 1`` of its nearest tasks out; return how many."""
+    m = len(size)
+    n_tasks = len(route_of)
+    r = np.argmax(length)
+    if size[r] > 0 and uniform(rng) < 0.5:
+        c = seq[r, 1 + randint(rng, size[r])]
+    else:
+        c = randint(rng, n_tasks)
+    q = 1 + randint(rng, qmax)
+    removed[0] = c
+    nrem = 1
+    for j in range(min(q - 1, knn.shape[1])):
+        removed[nrem] = knn[c, j]
+        nrem += 1
+    for i in range(nrem):
+        route_of[removed[i]] = -1 - route_of[removed[i]]  # marked, old route kept for compaction
+    for r in range(m):
+        s = size[r]
+        w = 1
+        for p in range(1, s + 1):
+            t = seq[r, p]
+            if route_of[t] >= 0:
+                seq[r, w] = t
+                w += 1
+        if w - 1 < s:
+            seq[r, w] = seq[r, s + 1]
+            size[r] = w - 1
+            refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+    for i in range(nrem):
+        route_of[removed[i]] = -1
+    return nrem
+
+
+@njit(cache=True)
+def _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, nrem, limit):
+    """Insert the removed tasks one by one, in random order, each where it costs least.
+
+    An insertion that would make its route longer than ``limit`` ranks after every one that
+    does not, and among those by the length it produces, so that the makespan grows last.
+    """
+    m = len(size)
+    for i in range(nrem - 1, 0, -1):
+        j = randint(rng, i + 1)
+        tmp = removed[i]
+        removed[i] = removed[j]
+        removed[j] = tmp
+    for i in range(nrem):
+        t = removed[i]
+        best_key = np.inf
+        best_r = -1
+        best_g = 1
+        for r in range(m):
+            s = size[r]
+            for g in range(1, s + 2):
+                x = seq[r, g - 1]
+                y = seq[r, g]
+                delta = dist(xy, x, t) + dist(xy, t, y)
+                if s > 0:
+                    delta -= dist(xy, x, y)
+                new_len = length[r] + delta
+                key = delta if new_len <= limit else 1e6 + new_len
+                if key < best_key:
+                    best_key = key
+                    best_r = r
+                    best_g = g
+        r = best_r
+        s = size[r]
+        for p in range(s + 1, best_g - 1, -1):
+            seq[r, p + 1] = seq[r, p]
+        seq[r, best_g] = t
+        size[r] = s + 1
+        refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+
+
+@njit(cache=True)
+def _value(length):
+    return length.max() + 0.01 * length.mean()
+
+
+@njit(cache=True)
+def _ils(
+    xy, seq, size, cum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
+    cur_seq, cur_size, cur_cum, cur_length, best_seq, best_size, best_len,
+    iters, prog0, prog_step, qmax, threshold,
+):  # fmt: skip
+    """Run ``iters`` ruin-recreate-descend steps from the accepted state ``cur_*``.
+
+    The working arrays equal ``cur_*`` on entry and on return. ``best_*`` keep the best state
+    seen (makespan, then total length).
+    """
+    n_tasks = len(route_of)
+    m = len(size)
+    removed = np.empty(n_tasks, np.int64)
+    active = np.zeros(n_tasks, np.bool_)
+    cur_val = _value(cur_length)
+    for it in range(iters):
+        progress = min(prog0 + it * prog_step, 1.0)
+        touched[:] = False
+        limit = length.max()
+        nrem = _ruin(xy, seq, size, cum, length, route_of, pos, touched, knn, rng, qmax, removed)
+        _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, nrem, limit)
+        active[:] = False
+        for r in range(m):
+            if touched[r]:
+                for p in range(1, size[r] + 1):
+                    active[seq[r, p]] = True
+        local_search(xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng,
+                     buf, buf2)  # fmt: skip
+        val = _value(length)
+        ms = length.max()
+        tot = length.sum()
+        best_ms = best_len.max()
+        if ms < best_ms - EPS or (ms <= best_ms and tot < best_len.sum() - EPS):
+            best_seq[:, :] = seq
+            best_size[:] = size
+            best_len[:] = length
+        if val < cur_val + threshold * (1.0 - progress) * cur_val:
+            cur_val = val
+            for r in range(m):
+                if touched[r]:
+                    cur_seq[r, :] = seq[r, :]
+                    cur_size[r] = size[r]
+                    cur_cum[r, :] = cum[r, :]
+                    cur_length[r] = length[r]
+        else:
+            for r in range(m):
+                if touched[r]:
+                    seq[r, :] = cur_seq[r, :]
+                    size[r] = cur_size[r]
+                    cum[r, :] = cur_cum[r, :]
+                    length[r] = cur_length[r]
+                    for p in range(1, size[r] + 1):
+                        route_of[seq[r, p]] = r
+                        pos[seq[r, p]] = p
+
+
+def polish(
+    solution: Solution,
+    time_limit_s: float | None = 1.0,
+    seed: int = 0,
+    max_iterations: int | None = None,
+    neighbours: int = 12,
+    max_removed: int | None = None,
+    threshold: float = 0.01,
+) -> Solution:
+    """Improve a solution's makespan by min-max local search.
+
+    Parameters
+    ----------
+    solution
+        Any valid solution; it is not modified.
+    time_limit_s
+        Wall-time budget of the whole call (``None``: no limit). The first descent always runs
+        to its end, even past the budget; the iterated search stops within about a 50th of it.
+    seed
+        Seeds the move order and the perturbations.
+    max_iterations
+        Number of ruin-and-recreate steps (``None``: until the time limit). With a time limit
+        of ``None`` the result depends only on the seed and this number.
+    neighbours
+        Moves join each task to this many of its nearest tasks.
+    max_removed
+        Largest number of tasks one perturbation takes out (default ``min(20, max(2, N // 8))``).
+    threshold
+        A perturbed state is kept when its makespan (plus 1 % of the mean route length) exceeds
+        the kept one by less than this share, shrinking linearly to zero over the budget.
+
+    Returns
+    -------
+    Solution
+        Valid, with a makespan no larger than the input's; ``method`` gains ``+polish`` and
+        ``runtime_s`` adds this call's wall time.
+    """
+    t_start = time.perf_counter()
+    solution.validate()
+    inst = solution.instance
+    n, m = inst.num_tasks, inst.num_robots
+    if n == 0:
+        return _relabel(solution, solution.routes, t_start)
+    qmax = max_removed if max_removed is not None else min(20, max(2, n // 8))
+    qmax = max(1, min(qmax, n))
+    # normalised coordinates keep EPS meaningful whatever the instance's units
+    origin = np.concatenate([inst.tasks, inst.robot_starts, inst.robot_depots]).min(axis=0)
+    xy = (np.concatenate([inst.tasks, inst.robot_starts, inst.robot_depots]) - origin) / inst.scale
+    width = min(n - 1, max(neighbours, qmax - 1))
+    if width > 0:
+        _, knn = cKDTree(inst.tasks).query(inst.tasks, k=width + 1)
+        knn = np.ascontiguousarray(knn[:, 1:], dtype=np.int64)
+    else:
+        knn = np.zeros((n, 0), np.int64)
+    k = min(neighbours, width)
+
+    seq = np.zeros((m, n + 2), np.int64)
+    size = np.zeros(m, np.int64)
+    cum = np.zeros((m, n + 2))
+    length = np.zeros(m)
+    route_of = np.full(n, -1, np.int64)
+    pos = np.zeros(n, np.int64)
+    touched = np.ones(m, np.bool_)
+    for r, route in enumerate(solution.routes):
+        seq[r, 0] = n + r
+        seq[r, 1 : len(route) + 1] = route
+        seq[r, len(route) + 1] = n + m + r
+        size[r] = len(route)
+        refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+    rng = np.array([np.random.SeedSequence(seed).generate_state(1, np.uint64)[0]], np.uint64)
+    rng = rng.view(np.int64)
+    buf = np.empty(n + 2, np.int64)
+    buf2 = np.empty(n + 2, np.int64)
+    active = np.ones(n, np.bool_)
+    local_search(xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2)
+
+    best_seq, best_size, best_len = seq.copy(), size.copy(), length.copy()
+    if m > 1 and (max_iterations is None or max_iterations > 0):
+        cur = (seq.copy(), size.copy(), cum.copy(), length.copy())
+        done, chunk, per_iter = 0, 4, None
+        while True:
+            elapsed = time.perf_counter() - t_start
+            if time_limit_s is not None and elapsed >= time_limit_s:
+                break
+            if max_iterations is not None:
+                if done >= max_iterations:
+                    break
+                chunk = min(chunk, max_iterations - done)
+                prog0, step = done / max_iterations, 1.0 / max_iterations
+            elif time_limit_s is not None:
+                step = (per_iter or 0.0) / time_limit_s
+                prog0 = elapsed / time_limit_s
+            else:
+                break
+            if time_limit_s is not None and per_iter is not None:
+                # chunks of about a 50th of the budget keep the overshoot small
+                room = (time_limit_s - elapsed) / per_iter
+                chunk = int(max(1, min(chunk, room)))
+            tic = time.perf_counter()
+            _ils(
+                xy, seq, size, cum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
+                *cur, best_seq, best_size, best_len, chunk, prog0, step, qmax, threshold,
+            )  # fmt: skip
+            done += chunk
+            per_iter = max((time.perf_counter() - tic) / chunk, 1e-7)
+            if time_limit_s is not None:
+                chunk = int(max(1, min(10_000, time_limit_s / 50 / per_iter)))
+            else:
+                chunk = 1000
+    routes = [best_seq[r, 1 : best_size[r] + 1].copy() for r in range(m)]
+    result = _relabel(solution, routes, t_start)
+    result.validate()
+    if result.makespan() > solution.makespan():
+        return _relabel(solution, solution.routes, t_start)
+    return result
+
+
+def _relabel(solution: Solution, routes: list[np.ndarray], t_start: float) -> Solution:
+    return Solution(
+        solution.instance,
+        [np.asarray(r, np.int64).copy() for r in routes],
+        method=f"{solution.method}+polish" if solution.method else "polish",
+        runtime_s=solution.runtime_s + time.perf_counter() - t_start,
+        seed=solution.seed,
+    )
