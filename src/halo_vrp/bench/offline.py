@@ -81,27 +81,34 @@ def run_offline(
                 for name in names:
                     row = ROWS[name]
                     polish = polish_budget(inst.num_tasks) if row.polish_s < 0 else row.polish_s
-                    sol = solve(
-                        inst,
-                        row.method,
-                        polish_s=polish,
-                        time_limit_s=row.time_limit_s,
-                        seed=seed,
-                        samples=row.samples,
-                        model=row.model,
-                    )
-                    records.append(
-                        {
-                            "suite": suite,
-                            "setting": setting.label,
-                            "instance": inst.name,
-                            "method": name,
-                            "makespan": sol.makespan(),
-                            "lower_bound": sol.lower_bound(),
-                            "runtime_s": sol.runtime_s,
-                            "empty_routes": sum(len(r) == 0 for r in sol.routes),
-                        }
-                    )
+                    record = {
+                        "suite": suite,
+                        "setting": setting.label,
+                        "instance": inst.name,
+                        "method": name,
+                        "makespan": float("nan"),
+                        "lower_bound": inst.lower_bound(),
+                        "runtime_s": float("nan"),
+                        "empty_routes": 0,
+                        "failed": "",
+                    }
+                    try:
+                        sol = solve(
+                            inst,
+                            row.method,
+                            polish_s=polish,
+                            time_limit_s=row.time_limit_s,
+                            seed=seed,
+                            samples=row.samples,
+                            model=row.model,
+                        )
+                    except HaloError as exc:  # e.g. OR-Tools without a solution in time
+                        record["failed"] = str(exc)
+                    else:
+                        record["makespan"] = sol.makespan()
+                        record["runtime_s"] = sol.runtime_s
+                        record["empty_routes"] = sum(len(r) == 0 for r in sol.routes)
+                    records.append(record)
                     bar.update()
     csv_path = out_dir / f"{suite}.csv"
     with csv_path.open("w", newline="") as fh:
@@ -124,7 +131,8 @@ def markdown_table(
         "",
         f"Command: `halo {' '.join(shlex.quote(a) for a in sys.argv[1:])}`",
         "",
-        "Mean makespan (mean wall seconds per instance); lower bound of SPEC section 1.",
+        "Mean makespan (mean wall seconds per instance); lower bound of SPEC section 1;"
+        " [k empty]: routes left unused; x: no solution (k of the instances failed).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -135,10 +143,16 @@ def markdown_table(
         cells.append(f"{np.mean([r['lower_bound'] for r in rows if r['method'] == names[0]]):.4f}")
         for name in names:
             mine = [r for r in rows if r["method"] == name]
-            mk = np.mean([r["makespan"] for r in mine])
-            t = np.mean([r["runtime_s"] for r in mine])
-            empty = sum(r["empty_routes"] for r in mine)
-            cells.append(f"{mk:.4f} ({t:.2f}s)" + (f" [{empty} empty]" if empty else ""))
+            ok = [r for r in mine if not r["failed"]]
+            failed = len(mine) - len(ok)
+            if not ok:
+                cells.append("x")
+                continue
+            mk = np.mean([r["makespan"] for r in ok])
+            t = np.mean([r["runtime_s"] for r in ok])
+            empty = sum(r["empty_routes"] for r in ok)
+            cell = f"{mk:.4f} ({t:.2f}s)" + (f" [{empty} empty]" if empty else "")
+            cells.append(cell + (f" x{failed}" if failed else ""))
         cells += [f"{setting.references[k]:.4f}" if k in setting.references else "" for k in refs]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

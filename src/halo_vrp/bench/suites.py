@@ -80,6 +80,30 @@ def paper_suite(data_dir: Path, count: int | None, seed: int) -> list[Setting]:
     ]
 
 
+def generalisation_suite(data_dir: Path, count: int | None, seed: int) -> list[Setting]:
+    """Sizes and depots the model was not trained on: big fleets, random and many depots."""
+    count = count or 10
+    cases = [
+        (1000, 50, "centre"),
+        (1000, 100, "centre"),
+        (100, 10, "uniform"),
+        (1000, 10, "uniform"),
+        (100, 10, "per-robot"),
+        (1000, 10, "per-robot"),
+        (1000, 50, "per-robot"),
+    ]
+    return [
+        Setting(
+            f"n={n} m={m} depot={depot}",
+            [
+                generate(n, m, seed=_seed(seed, i), depot=depot, name=f"gen_n{n}_m{m}_{depot}_{i}")
+                for i in range(count)
+            ],
+        )
+        for n, m, depot in cases
+    ]
+
+
 def seed3333_suite(data_dir: Path, count: int | None, seed: int) -> list[Setting]:
     """The shared seed-3333 set (random depot), m in {2, 3, 5, 10}, n in {50, 100}."""
     settings = []
@@ -112,6 +136,7 @@ def minmax_suite(data_dir: Path, count: int | None, seed: int) -> list[Setting]:
 
 SUITES: dict[str, Callable[[Path, int | None, int], list[Setting]]] = {
     "paper": paper_suite,
+    "generalisation": generalisation_suite,
     "seed3333": seed3333_suite,
     "mtsplib": mtsplib_suite,
     "minmax": minmax_suite,
