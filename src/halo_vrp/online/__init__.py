@@ -1,0 +1,24 @@
+"""The online, decentralised setting: a partially observable multi-depot simulator and policies."""
+
+from halo_vrp.online.cbba import CBBA, auction
+from halo_vrp.online.config import SimConfig
+from halo_vrp.online.policies import Greedy, OwnRoute, Policy, RobotView, get_policy
+from halo_vrp.online.result import SimResult, Trace
+from halo_vrp.online.simulate import simulate
+from halo_vrp.online.world import Scenario, World
+
+__all__ = [
+    "CBBA",
+    "Greedy",
+    "OwnRoute",
+    "Policy",
+    "RobotView",
+    "Scenario",
+    "SimConfig",
+    "SimResult",
+    "Trace",
+    "World",
+    "auction",
+    "get_policy",
+    "simulate",
+]

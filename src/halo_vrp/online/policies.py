@@ -1,0 +1,149 @@
+"""What a robot may plan from (:class:`RobotView`), the policy interface, and the simple policies.
+
+A policy sees only the ego robot's knowledge and returns the ego robot's tasks in visiting
+order. The simulator calls it only when that knowledge changes (see
+:class:`halo_vrp.online.world.World`), so a policy may be as slow as a replan budget allows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from halo_vrp.errors import HaloError
+from halo_vrp.routing import NumbaRouter, Router
+
+
+@dataclass(frozen=True)
+class RobotView:
+    """Everything the ego robot knows when it replans.
+
+    Attributes
+    ----------
+    time
+        Simulation time.
+    robot
+        The ego robot's index.
+    position, depot
+        Shape ``(2,)``.
+    task_ids
+        Shape ``(k,)``, int64: the outstanding tasks the robot knows of (seen or heard of, not
+        known done), ascending.
+    task_positions
+        Shape ``(k, 2)``.
+    neighbour_ids
+        Shape ``(m,)``, int64: robots whose message reached the ego robot this step.
+    neighbour_positions, neighbour_depots
+        Shape ``(m, 2)``.
+    neighbour_plans
+        ``m`` arrays of task ids: each neighbour's plan as it last sent it.
+    neighbour_links
+        Shape ``(m, m)``, bool: which neighbours are within radio range of each other (by their
+        positions, which the ego robot knows).
+    silent_positions, silent_depots
+        Shape ``(s, 2)``: robots seen within the observation radius but not heard; filled only
+        for a policy whose ``uses_silent`` is true, else empty.
+    """
+
+    time: float
+    robot: int
+    position: np.ndarray
+    depot: np.ndarray
+    task_ids: np.ndarray
+    task_positions: np.ndarray
+    neighbour_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    neighbour_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    neighbour_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    neighbour_plans: tuple[np.ndarray, ...] = ()
+    neighbour_links: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    silent_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    silent_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+class Policy(Protocol):
+    """Plans the ego robot's route from its :class:`RobotView`.
+
+    ``uses_neighbours``: whether the plan depends on the neighbours (then a change of neighbour
+    set or of their plans triggers a replan). ``uses_silent``: whether the view should carry the
+    robots seen but not heard.
+    """
+
+    name: str
+    uses_neighbours: bool
+    uses_silent: bool
+
+    def plan(self, view: RobotView) -> np.ndarray:
+        """Task ids, a subset of ``view.task_ids``, in visiting order (shape ``(j,)``, int64)."""
+        ...
+
+
+@dataclass(frozen=True)
+class OwnRoute:
+    """Every robot routes all the outstanding tasks it knows: position -> tasks -> depot.
+
+    What HALO online reduces to with no neighbour in range. ``router`` defaults to the numba
+    router without kicks: replans are frequent and each is a warm start's worth of change.
+    """
+
+    router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
+    name: ClassVar[str] = "own-route"
+    uses_neighbours: ClassVar[bool] = False
+    uses_silent: ClassVar[bool] = False
+
+    def plan(self, view: RobotView) -> np.ndarray:
+        k = len(view.task_ids)
+        if k == 0:
+            return np.zeros(0, dtype=np.int64)
+        order, _ = self.router.route(
+            view.position[None], view.depot[None], view.task_positions[None], np.array([k])
+        )
+        return view.task_ids[order[0, :k]]
+
+
+def nearest_chain(start: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Nearest-neighbour order of ``points`` (shape ``(k, 2)``) from ``start`` (shape ``(2,)``).
+
+    Ties go to the lower index, so the order is deterministic.
+    """
+    k = len(points)
+    left = np.ones(k, dtype=bool)
+    order = np.empty(k, dtype=np.int64)
+    here = start
+    for step in range(k):
+        d = np.where(left, np.hypot(*(points - here).T), np.inf)
+        j = int(np.argmin(d))
+        order[step] = j
+        left[j] = False
+        here = points[j]
+    return order
+
+
+@dataclass(frozen=True)
+class Greedy:
+    """Go to the nearest known outstanding task, then the nearest from there, and so on.
+
+    The whole nearest-neighbour chain is the plan, so a robot that completes its target mid-step
+    goes on to the next one in the same step.
+    """
+
+    name: ClassVar[str] = "greedy"
+    uses_neighbours: ClassVar[bool] = False
+    uses_silent: ClassVar[bool] = False
+
+    def plan(self, view: RobotView) -> np.ndarray:
+        return view.task_ids[nearest_chain(view.position, view.task_positions)]
+
+
+def get_policy(name: str) -> Policy:
+    """The policy registered as ``name``: ``"own-route"``, ``"greedy"`` or ``"cbba"``."""
+    from halo_vrp.online.cbba import CBBA  # cbba builds on this module
+
+    policies = {"own-route": OwnRoute, "greedy": Greedy, "cbba": CBBA}
+    try:
+        return policies[name]()
+    except KeyError:
+        raise HaloError(
+            f"unknown online policy {name!r}; choose one of {', '.join(sorted(policies))}"
+        ) from None

@@ -1,0 +1,113 @@
+"""What one online run reports, and its trace."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Enough of a run for anyone to re-check it.
+
+    Attributes
+    ----------
+    tasks
+        Shape ``(N, 2)``: task positions, hidden ones included.
+    depots
+        Shape ``(M, 2)``.
+    waypoints
+        ``waypoints[i]``: robot ``i``'s ``(t, x, y)`` at the start, at every change of direction
+        or speed, and at the end; it moves in straight lines at constant speed between them.
+    completions
+        ``(task, robot, t, x, y)`` for every task done, in time order.
+    """
+
+    tasks: np.ndarray
+    depots: np.ndarray
+    waypoints: list[list[tuple[float, float, float]]]
+    completions: list[tuple[int, int, float, float, float]]
+
+    def to_dict(self) -> dict:
+        return {
+            "tasks": self.tasks.tolist(),
+            "depots": self.depots.tolist(),
+            "waypoints": [[list(p) for p in w] for w in self.waypoints],
+            "completions": [list(c) for c in self.completions],
+        }
+
+
+def _clean(value: float) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """The measures of one online run (SPEC section 4); times in distance units.
+
+    Attributes
+    ----------
+    makespan
+        With the beacon: the last alive robot home (``nan`` when that world did not finish).
+    makespan_local
+        Without it: every task done and every alive robot home by the local rule.
+    completion_time, completion_time_local
+        The last task done, in the beacon world and in the local-rule world.
+    tasks_total, tasks_completed
+        ``N`` and the tasks done in the reported world (``config.beacon`` picks it).
+    complete
+        Whether both worlds did every task and finished.
+    status, status_local
+        ``"ok"``, ``"incomplete"`` (everyone home, tasks left) or ``"max_time"``.
+    replan_ms_mean, replan_ms_p95, replans
+        Wall time of one policy call (one robot, one replan) and the number of calls.
+    messages, messages_delivered
+        Directed messages sent, and those not lost.
+    duplicate_arrivals
+        Arrivals at a task someone else had done earlier in the same step.
+    targets_taken_by_others
+        Times a robot learned (by seeing, hearing or arriving) that its current target was done
+        by another robot.
+    distance
+        Shape ``(M,)``: distance travelled by each robot.
+    """
+
+    makespan: float
+    makespan_local: float
+    completion_time: float
+    completion_time_local: float
+    tasks_total: int
+    tasks_completed: int
+    complete: bool
+    status: str
+    status_local: str
+    replan_ms_mean: float
+    replan_ms_p95: float
+    replans: int
+    messages: int
+    messages_delivered: int
+    duplicate_arrivals: int
+    targets_taken_by_others: int
+    distance: np.ndarray
+    trace: Trace | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """The JSON of ``halo simulate`` (non-finite times as ``null``)."""
+        out = {k: v for k, v in asdict(self).items() if k not in ("trace", "distance")}
+        for k, v in out.items():
+            if isinstance(v, float):
+                out[k] = _clean(v)
+        out["distance"] = [float(d) for d in self.distance]
+        return out
+
+    def write_trace(self, path: str | Path) -> None:
+        """Write the trace as JSON; the run must have been made with ``trace=True``."""
+        if self.trace is None:
+            from halo_vrp.errors import HaloError
+
+            raise HaloError("this result has no trace: simulate with trace=True")
+        Path(path).write_text(json.dumps(self.trace.to_dict()))

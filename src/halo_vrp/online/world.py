@@ -1,0 +1,464 @@
+"""The online world: tasks appearing, robots sensing, talking, replanning and moving.
+
+One :class:`World` is one mission under one of two endings:
+
+- ``beacon=True``: robots never decide by themselves that the mission is over; when the last
+  task is done a beacon reaches every alive robot at that exact moment and each drives straight
+  home. The run stops there and the homing legs are computed exactly.
+- ``beacon=False`` (the local rule): robot ``i`` goes home when it knows no outstanding task and
+  either it knows all ``N`` tasks done, or it has finished a coverage sweep begun when it last
+  learned of a new task or of a completion (it looked everywhere and found nothing). It keeps
+  sensing and listening at home and leaves again if it learns of an outstanding task or of a
+  completion. The run stops when every task is done and every alive robot is home; if every
+  alive robot is home (two steps running, nothing learned) with tasks left, it stops flagged
+  ``"incomplete"``. Either world stops flagged ``"max_time"`` at ``config.max_time``.
+
+A step at time ``t``: crashed robots drop out; every alive robot senses (tasks within ``r``, and
+the places of known tasks now gone), then alive robots within ``tau`` swap what they knew at the
+start of the exchange (each directed message lost with probability ``p``); robots whose
+knowledge changed replan; every robot spends ``dt`` of travel along its plan, then toward its
+exploration cell or home. Arrivals are resolved in time order: the first arrival does the task
+(and a hidden task appears), a later one is a duplicate arrival.
+"""
+
+from __future__ import annotations
+
+import time as clock
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from halo_vrp.errors import HaloError
+from halo_vrp.online.config import SimConfig
+from halo_vrp.online.knowledge import CoverageGrid
+from halo_vrp.online.policies import Policy, RobotView
+
+HIDDEN, ACTIVE, DONE = 0, 1, 2
+_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The random draws of a mission, shared by both endings.
+
+    Attributes
+    ----------
+    depots
+        Shape ``(M, 2)``: robot ``i`` starts and ends at ``depots[i]``.
+    tasks
+        Shape ``(N, 2)``: the first ``config.num_initial`` are active at ``t = 0``; the others
+        appear in index order, one per completion.
+    crash_times
+        Shape ``(M,)``: when each robot crashes, ``inf`` for robots that never do.
+    """
+
+    depots: np.ndarray
+    tasks: np.ndarray
+    crash_times: np.ndarray
+
+    @classmethod
+    def sample(cls, config: SimConfig) -> Scenario:
+        """Depots, then tasks, then crashing robots and times, from ``config.seed``."""
+        rng = np.random.default_rng(config.seed)
+        depots = rng.random((config.num_robots, 2))
+        tasks = rng.random((config.num_tasks, 2))
+        crash = np.full(config.num_robots, np.inf)
+        who = rng.choice(config.num_robots, size=config.num_crashing, replace=False)
+        if config.crash_time is None:
+            crash[who] = rng.uniform(0.0, 0.5 * config.reference_horizon, size=len(who))
+        else:
+            crash[who] = config.crash_time
+        return cls(depots, tasks, crash)
+
+
+@dataclass
+class Outcome:
+    """What one world measured; :func:`halo_vrp.online.simulate` turns two into a result."""
+
+    end_time: float
+    completion_time: float
+    status: str
+    tasks_completed: int
+    distance: np.ndarray
+    replan_ms: list[float]
+    messages: int
+    messages_delivered: int
+    duplicate_arrivals: int
+    targets_taken_by_others: int
+    waypoints: list[list[tuple[float, float, float]]] | None
+    completions: list[tuple[int, int, float, float, float]] = field(default_factory=list)
+
+
+def _extend(track: list[tuple[float, float, float]], points: list[tuple[float, float, float]]):
+    """Append ``points`` (whose first point is ``track[-1]``), merging equal-velocity legs."""
+    for p in points[1:]:
+        if len(track) >= 2:
+            (t0, x0, y0), (t1, x1, y1) = track[-2], track[-1]
+            d01, d12 = t1 - t0, p[0] - t1
+            if d01 > _EPS and d12 > _EPS:
+                v = ((x1 - x0) / d01, (y1 - y0) / d01)
+                w = ((p[1] - x1) / d12, (p[2] - y1) / d12)
+                if abs(v[0] - w[0]) < 1e-9 and abs(v[1] - w[1]) < 1e-9:
+                    track[-1] = p
+                    continue
+        if p[0] - track[-1][0] > _EPS or p[1:] != track[-1][1:]:
+            track.append(p)
+
+
+def _cut(points: list[tuple[float, float, float]], t: float) -> list[tuple[float, float, float]]:
+    """The polyline ``points`` (time-stamped, increasing) up to time ``t``, ending exactly there."""
+    out = [points[0]]
+    for a, b in zip(points, points[1:], strict=False):
+        if b[0] <= t:
+            out.append(b)
+            continue
+        if b[0] - a[0] > _EPS:
+            s = (t - a[0]) / (b[0] - a[0])
+            out.append((t, a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])))
+        break
+    if out[-1][0] < t:
+        out.append((t, out[-1][1], out[-1][2]))
+    return out
+
+
+def _length(points: list[tuple[float, float, float]]) -> float:
+    return float(
+        sum(np.hypot(b[1] - a[1], b[2] - a[2]) for a, b in zip(points, points[1:], strict=False))
+    )
+
+
+class World:
+    """One mission of ``config`` under ``policy``; see the module docstring for the rules.
+
+    Parameters
+    ----------
+    config
+        The mission.
+    policy
+        Plans each robot's route from its :class:`RobotView`.
+    beacon
+        Which ending (module docstring).
+    trace
+        Record waypoints and completions.
+    scenario
+        The random draws; sampled from ``config`` when ``None``.
+    """
+
+    def __init__(
+        self,
+        config: SimConfig,
+        policy: Policy,
+        *,
+        beacon: bool,
+        trace: bool = False,
+        scenario: Scenario | None = None,
+    ) -> None:
+        self.config, self.policy, self.beacon = config, policy, beacon
+        sc = scenario or Scenario.sample(config)
+        m, n = config.num_robots, config.num_tasks
+        self.depots, self.tasks, self.crash_times = sc.depots, sc.tasks, sc.crash_times
+        self.task_tree = cKDTree(self.tasks)
+        self.grid = CoverageGrid(config.obs_radius)
+        # message loss has its own stream so both endings share the scenario's draws
+        self.msg_rng = np.random.default_rng([config.seed, 1])
+        self.status = np.full(n, HIDDEN, dtype=np.int8)
+        self.status[: config.num_initial] = ACTIVE
+        self.next_hidden = config.num_initial
+        self.done_by = np.full(n, -1, dtype=np.int64)
+        self.completed = 0
+        self.last_completion = 0.0
+        self.t = 0.0
+        self.pos = self.depots.copy()
+        self.alive = self.crash_times > 0.0
+        self.known = np.zeros((m, n), dtype=bool)
+        self.known_done = np.zeros((m, n), dtype=bool)
+        self.planned_for = np.zeros((m, n), dtype=bool)
+        self.coverage = np.full((m, len(self.grid)), -np.inf)
+        self.sweep_start = np.zeros(m)
+        self.going_home = np.zeros(m, dtype=bool)
+        self.at_home = np.zeros(m, dtype=bool)
+        self.home_time = np.zeros(m)
+        self.plans: list[list[int]] = [[] for _ in range(m)]
+        self.heard_sig: list[tuple] = [() for _ in range(m)]
+        self.distance = np.zeros(m)
+        self.replan_ms: list[float] = []
+        self.messages = self.delivered = self.duplicates = self.taken = 0
+        self.news = 0
+        self.trace = trace
+        self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
+        self.completions: list[tuple[int, int, float, float, float]] = []
+        self._sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan
+        self._alive = np.flatnonzero(self.alive)
+
+    # ---------------------------------------------------------------- learning
+    def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
+        ids = ids[~self.known_done[i, ids]]
+        if len(ids) == 0:
+            return
+        plan = self.plans[i]
+        if plan and plan[0] in ids and self.done_by[plan[0]] != i:
+            self.taken += 1
+        self.known_done[i, ids] = True
+        self.known[i, ids] = True
+        self._news(i, t)
+
+    def _news(self, i: int, t: float) -> None:
+        self.sweep_start[i] = t
+        self.news += 1
+
+    def _sense(self, alive: np.ndarray) -> None:
+        t = self.t
+        near = self.task_tree.query_ball_point(self.pos[alive], self.config.obs_radius)
+        for i, ids in zip(alive, near, strict=True):
+            ids = np.asarray(ids, dtype=np.int64)
+            if len(ids) == 0:
+                continue
+            st = self.status[ids]
+            new = ids[(st == ACTIVE) & ~self.known[i, ids]]
+            if len(new):
+                self.known[i, new] = True
+                self._news(i, t)
+            self._learn_done(i, ids[(st == DONE) & self.known[i, ids]], t)
+        seen = self.grid.in_view(self.pos[alive])
+        cov = self.coverage[alive]
+        cov[seen] = t
+        self.coverage[alive] = cov
+
+    def _communicate(self, alive: np.ndarray) -> list[list[int]]:
+        heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
+        if len(alive) < 2 or self.config.comm_radius <= 0:
+            return heard
+        pairs = cKDTree(self.pos[alive]).query_pairs(self.config.comm_radius, output_type="ndarray")
+        if len(pairs) == 0:
+            return heard
+        src = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])]
+        dst = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])]
+        self.messages += len(src)
+        keep = self.msg_rng.random(len(src)) >= self.config.message_loss
+        src, dst = src[keep], dst[keep]
+        self.delivered += len(src)
+        # everyone sends what it knew before the exchange: the result is order-free
+        known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
+        plans = [tuple(self.plans[s]) for s in src]
+        for k, (s, d) in enumerate(zip(src, dst, strict=True)):
+            heard[d].append(int(s))
+            new = known[k] & ~self.known[d]
+            if new.any():
+                self.known[d] |= new
+                self._news(d, self.t)
+            self._learn_done(d, np.flatnonzero(done[k]), self.t)
+            np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
+            self._sent_plans[(int(s), int(d))] = plans[k]
+        return heard
+
+    # ---------------------------------------------------------------- planning
+    def _view(self, i: int, outstanding: np.ndarray, heard: list[int]) -> RobotView:
+        ids = np.flatnonzero(outstanding)
+        nb = np.array(sorted(heard), dtype=np.int64)
+        npos = self.pos[nb]
+        links = (
+            np.hypot(*(npos[:, None] - npos[None]).transpose(2, 0, 1)) <= self.config.comm_radius
+        )
+        np.fill_diagonal(links, False)
+        silent_pos = silent_dep = np.zeros((0, 2))
+        if self.policy.uses_silent:
+            seen = cKDTree(self.pos[self._alive]).query_ball_point(
+                self.pos[i], self.config.obs_radius
+            )
+            quiet = sorted(set(self._alive[seen].tolist()) - set(nb.tolist()) - {i})
+            silent_pos, silent_dep = self.pos[quiet], self.depots[quiet]
+        return RobotView(
+            time=self.t,
+            robot=i,
+            position=self.pos[i].copy(),
+            depot=self.depots[i],
+            task_ids=ids,
+            task_positions=self.tasks[ids],
+            neighbour_ids=nb,
+            neighbour_positions=npos,
+            neighbour_depots=self.depots[nb],
+            neighbour_plans=tuple(
+                np.array(self._sent_plans[(int(s), i)], dtype=np.int64) for s in nb
+            ),
+            neighbour_links=links,
+            silent_positions=silent_pos,
+            silent_depots=silent_dep,
+        )
+
+    def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
+        outstanding = self.known & ~self.known_done
+        changed = (outstanding != self.planned_for).any(axis=1)
+        n = self.config.num_tasks
+        for i in alive:
+            if not outstanding[i].any():
+                self.plans[i] = []
+                self.planned_for[i] = False
+                swept = bool((self.coverage[i] >= self.sweep_start[i]).all())
+                if not self.beacon and (swept or self.known_done[i].sum() == n):
+                    self.going_home[i] = True
+                else:
+                    self._leave_home(i)
+                    if swept:
+                        self.sweep_start[i] = self.t
+                continue
+            self._leave_home(i)
+            sig = ()
+            if self.policy.uses_neighbours:
+                sig = tuple((s, self._sent_plans[(s, int(i))]) for s in sorted(heard[i]))
+            if not changed[i] and sig == self.heard_sig[i]:
+                continue
+            view = self._view(int(i), outstanding[i], heard[i])
+            start = clock.perf_counter()
+            plan = np.asarray(self.policy.plan(view), dtype=np.int64)
+            self.replan_ms.append(1e3 * (clock.perf_counter() - start))
+            if len(np.unique(plan)) != len(plan) or not outstanding[i, plan].all():
+                raise HaloError(f"policy {self.policy.name!r} planned tasks robot {i} cannot do")
+            self.plans[i] = plan.tolist()
+            self.planned_for[i] = outstanding[i]
+            self.heard_sig[i] = sig
+
+    def _leave_home(self, i: int) -> None:
+        self.going_home[i] = False
+        self.at_home[i] = False
+
+    # ---------------------------------------------------------------- motion
+    def _move(self, i: int, arrivals: list[tuple[float, int, int]]) -> list[tuple]:
+        t = self.t
+        budget = min(self.config.dt, max(0.0, self.crash_times[i] - t))
+        x, y = self.pos[i]
+        points = [(t, float(x), float(y))]
+        plan, k, explore = self.plans[i], 0, None
+        while budget > _EPS:
+            if k < len(plan):
+                target = self.tasks[plan[k]]
+            elif self.going_home[i]:
+                target = self.depots[i]
+            else:
+                if explore is None:
+                    todo = self.coverage[i] < self.sweep_start[i]
+                    if not todo.any():
+                        todo = self.coverage[i] < t
+                    explore = self.grid.nearest(np.array([x, y]), todo)
+                    if explore is None:
+                        break
+                target = explore
+            dx, dy = target[0] - x, target[1] - y
+            d = float(np.hypot(dx, dy))
+            if d <= budget:
+                x, y, t, budget = float(target[0]), float(target[1]), t + d, budget - d
+                if d > 0:
+                    points.append((t, x, y))
+                if k < len(plan):
+                    arrivals.append((t, i, plan[k]))
+                    k += 1
+                    continue
+                if self.going_home[i] and not self.at_home[i]:
+                    self.at_home[i] = True
+                    self.home_time[i] = t
+                break
+            x, y, t = x + dx / d * budget, y + dy / d * budget, t + budget
+            points.append((t, x, y))
+            budget = 0.0
+        self.plans[i] = plan[k:]
+        self.pos[i] = (x, y)
+        return points
+
+    def _resolve(self, arrivals: list[tuple[float, int, int]]) -> None:
+        for t, i, j in sorted(arrivals):
+            if self.status[j] == ACTIVE:
+                self.status[j] = DONE
+                self.done_by[j] = i
+                self.completed += 1
+                self.last_completion = t
+                self.completions.append((j, i, t, float(self.tasks[j, 0]), float(self.tasks[j, 1])))
+                if self.next_hidden < self.config.num_tasks:
+                    self.status[self.next_hidden] = ACTIVE
+                    self.next_hidden += 1
+            else:
+                self.duplicates += 1
+                self.taken += 1
+            self.known_done[i, j] = True
+            self.planned_for[i, j] = False
+            self._news(i, t)
+
+    # ---------------------------------------------------------------- run
+    def run(self) -> Outcome:
+        """Simulate to the end of the mission (module docstring) and report it."""
+        cfg = self.config
+        status = "ok"
+        idle_steps = 0
+        while True:
+            if self.t >= cfg.max_time - _EPS:
+                status = "max_time"
+                break
+            self.alive &= self.crash_times > self.t
+            alive = np.flatnonzero(self.alive)
+            self._alive = alive
+            news_before = self.news
+            self._sense(alive)
+            heard = self._communicate(alive)
+            self._decide(alive, heard)
+            arrivals: list[tuple[float, int, int]] = []
+            steps = {int(i): self._move(int(i), arrivals) for i in alive}
+            self._resolve(arrivals)
+            if self.beacon and self.completed == cfg.num_tasks:
+                return self._beacon_end(steps)
+            for i, pts in steps.items():
+                self.distance[i] += _length(pts)
+                if self.trace:
+                    _extend(self.waypoints[i], pts)
+            self.t += cfg.dt
+            if self.beacon:
+                continue
+            survivors = np.flatnonzero(self.alive & (self.crash_times > self.t))
+            if not self.at_home[survivors].all():
+                idle_steps = 0
+                continue
+            if self.completed == cfg.num_tasks:
+                end = max(self.last_completion, float(self.home_time[survivors].max()))
+                return self._outcome(end, status)
+            idle_steps = idle_steps + 1 if self.news == news_before else 0
+            if idle_steps >= 2:
+                status = "incomplete"
+                break
+        return self._outcome(float("nan"), status)
+
+    def _beacon_end(self, steps: dict[int, list[tuple]]) -> Outcome:
+        """Stop at the last completion ``t_c``; every robot alive then drives straight home."""
+        tc = self.last_completion
+        end = tc
+        for i, pts in steps.items():
+            pts = _cut(pts, tc)
+            if self.crash_times[i] > tc:
+                p, home = np.array(pts[-1][1:]), self.depots[i]
+                leg = float(np.hypot(*(home - p)))
+                stop = min(tc + leg, self.crash_times[i])
+                if stop - tc > _EPS:
+                    s = (stop - tc) / leg
+                    q = p + s * (home - p)
+                    pts = [*pts, (stop, float(q[0]), float(q[1]))]
+                if self.crash_times[i] > tc + leg:
+                    end = max(end, tc + leg)
+            self.distance[i] += _length(pts)
+            if self.trace:
+                _extend(self.waypoints[i], pts)
+        return self._outcome(end, "ok")
+
+    def _outcome(self, end: float, status: str) -> Outcome:
+        return Outcome(
+            end_time=end,
+            completion_time=self.last_completion
+            if self.completed == self.config.num_tasks
+            else float("nan"),
+            status=status,
+            tasks_completed=self.completed,
+            distance=self.distance.copy(),
+            replan_ms=self.replan_ms,
+            messages=self.messages,
+            messages_delivered=self.delivered,
+            duplicate_arrivals=self.duplicates,
+            targets_taken_by_others=self.taken,
+            waypoints=self.waypoints,
+            completions=self.completions,
+        )
