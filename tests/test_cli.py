@@ -83,3 +83,13 @@ def test_entry_point_runs_without_traceback(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip() == "halo: error: missing.tsp: no such file"
+
+
+def test_simulate_writes_result_and_trace(tmp_path):
+    out, trace = tmp_path / "r.json", tmp_path / "t.json"
+    args = ["simulate", "--robots", "3", "--tasks", "12", "--hidden", "0.25", "--seed", "2"]
+    assert main([*args, "--json", str(out), "--trace", str(trace)]) == 0
+    data = json.loads(out.read_text())
+    assert data["tasks_completed"] == data["tasks_total"] == 12
+    assert data["makespan"] >= data["completion_time"]
+    assert trace.stat().st_size > 0

@@ -147,6 +147,38 @@ def _cmd_train(args: argparse.Namespace) -> None:
     print(f"weights: {final}")
 
 
+def _cmd_simulate(args: argparse.Namespace) -> None:
+    import json
+
+    from halo_vrp.online import SimConfig, simulate
+
+    config = SimConfig(
+        num_robots=args.robots,
+        num_tasks=args.tasks,
+        hidden=args.hidden,
+        comm_radius=args.comm_radius,
+        obs_radius=args.obs_radius,
+        message_loss=args.message_loss,
+        crash_fraction=args.crash_fraction,
+        seed=args.seed,
+    )
+    result = simulate(config, args.policy, trace=args.trace is not None)
+    Path(args.json).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+    if args.trace:
+        result.write_trace(args.trace)
+    for key in ("completion_time", "makespan", "makespan_local", "tasks_completed"):
+        print(f"{key:>16}: {getattr(result, key)}")
+    print(f"{'replan_ms_mean':>16}: {result.replan_ms_mean:.3f}")
+    print(f"wrote {args.json}")
+
+
+def _unit_float(text: str) -> float:
+    value = _nonneg_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1), got {text}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from halo_vrp import __version__
     from halo_vrp.generate import DEPOT_MODES, TASK_DISTRIBUTIONS
@@ -191,6 +223,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     p.add_argument("--output-dir", required=True)
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("simulate", help="one online, decentralised mission (SPEC section 4)")
+    p.add_argument("--robots", type=_positive_int, required=True)
+    p.add_argument("--tasks", type=_positive_int, required=True)
+    p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
+    p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
+    p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
+    p.add_argument("--policy", choices=("own-route", "greedy", "cbba"), default="own-route")
+    p.add_argument("--message-loss", type=_unit_float, default=0.0)
+    p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", required=True, help="where the result JSON goes")
+    p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("bench", help="benchmark suites")
     bench = p.add_subparsers(dest="bench_kind", required=True)
