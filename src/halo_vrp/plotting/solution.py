@@ -51,14 +51,13 @@ def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = 
         ax.set_title(f"{inst.name}: makespan {solution.makespan():.4f} ({solution.method})")
     ax.set_aspect("equal")
     if inst.num_robots <= 12:
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return ax
 
 
 def save_solution_plot(solution: Solution, path: str | Path) -> None:
     """Write :func:`plot_solution` to an image file and close the figure."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = plt.subplots(figsize=(7.5, 6))
     plot_solution(solution, ax=ax)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
