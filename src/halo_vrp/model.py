@@ -1,0 +1,473 @@
+"""The HALO allocator network: a multi-channel heterogeneous GNN and one softmax over robots.
+
+Shapes use ``B`` graphs, ``M`` robots and ``N`` tasks (padded, see :mod:`halo_vrp.graph`),
+hidden size ``d`` and ``H`` attention heads.
+
+Forward pass (SPEC section 3; the paper's Methods section)::
+
+    h_t^0 = W_n x_t + b_n                         task embedding,   x_t = location [+ polar]
+    h_r^0 = W_m x_r + b_m                         robot embedding,  x_r = loc, depot, rho [+ ...]
+    for each layer l:
+        a_tau = RR(h_r^l ; robot-robot edges)     GIN (paper) or GATv2 with relative geometry
+        a_r   = TR(h_r^l <- h_t^l ; task-robot)   GAT (paper) or GATv2, H heads
+        a_n   = GIN(h_t^l ; task kNN edges)
+        h_r^{l+1} = mean(h_r^l, a_tau, a_r)       COMBINE
+        h_t^{l+1} = mean(h_t^l, a_n)
+        [h <- h + FFN(LayerNorm(h))]              default only
+    u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
+    log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
+
+Two named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
+``default`` changes it where measurements (issue 3, ``benchmarks/results/ablation.md``) showed
+it falls short. With one depot the paper's robots are identical inputs and its policy is
+exactly uniform; the default gives each robot an anchor angle (the task-mass quantile
+symmetry breaker), per-instance relative features, dynamic multi-head attention, an attention
+robot-robot channel, two layers, a pairwise geometric compatibility term, and a learnable
+angular prior that starts the policy at "each task to the robot of the nearest anchor" (an
+equal-count sweep), with the learned scores bounded by ``C = 3`` so that training refines the
+sector borders rather than drifting away from them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from importlib import resources
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from halo_vrp.errors import HaloError
+from halo_vrp.graph import GraphBatch
+
+FORMAT = "halo_vrp.model"
+FORMAT_VERSION = 1
+ATTENTIONS = ("gat", "gatv2")
+ROBOT_CHANNELS = ("gin", "attention")
+SYMMETRIES = ("none", "index", "mass")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of :class:`HaloNet`.
+
+    Parameters
+    ----------
+    hidden
+        Embedding size ``d`` (paper: 64).
+    layers
+        Message-passing layers (paper: 1).
+    heads
+        Attention heads of the task-to-robot (and attention robot-robot) channel; ``hidden``
+        must be divisible by it.
+    attention
+        ``gat``: static attention ``e_ij = LeakyReLU(a_d^T W h_i + a_s^T W h_j)`` (the paper);
+        ``gatv2``: dynamic attention ``e_ij = a^T LeakyReLU(W_d h_i + W_s h_j + W_e e_ij)``.
+    robot_channel
+        ``gin``: ``MLP((1 + eps) h_i + sum_{u in N_tau(i)} h_u)`` (the paper); ``attention``:
+        GATv2 over the robots in view (self included) with edge features
+        ``(l_u - l_i, cos(phi_u - phi_i), sin(phi_u - phi_i))``.
+    symmetry
+        Robot symmetry breaker, an angle ``phi_i`` fed as ``(cos, sin)``. ``none`` (the paper);
+        ``index``: ``phi_i = 2 pi (rank_i + 1/2) / M``; ``mass``: ``phi_i`` is the
+        ``(rank_i + 1/2) / M`` quantile of the task angles around the fleet centroid, so the
+        anchors split the task mass equally for every instance. ``rank_i`` orders robots by
+        their angle around the fleet centroid, then by index (robots at one depot: by index).
+        Both work for any fleet size.
+    relative
+        Per-instance features: robots get their offset from the fleet centroid, the offset of
+        the task centroid from them and ``1 / M``; tasks get ``(cos, sin, radius)`` around the
+        fleet centroid; task-robot attention gets the edge feature ``(t_j - l_i, |t_j - l_i|)``.
+    ffn
+        A residual feed-forward block after each COMBINE.
+    clip
+        ``C`` of the tanh clipping of the learned compatibility scores (0: none); the prior is
+        added after the clipping, so ``C`` bounds how far the network moves a task from the
+        prior's choice.
+    knn
+        ``k`` of the task-task graph the policy builds for this model.
+    pair
+        Add a pairwise geometric term to the compatibility score:
+        ``u_ij += MLP(cos(theta_j - phi_i), sin(theta_j - phi_i), t_j - l_i, |t_j - l_i|)``
+        with ``theta_j`` the task's angle around the fleet centroid and ``phi_i`` the robot's
+        anchor (needs ``symmetry != "none"``).
+    prior
+        Initial weight ``w_0`` of a learnable angular prior added to the compatibility score,
+        ``u_ij -= softplus(w) (M / 2 pi)^2 2 (1 - cos(theta_j - phi_i))``, about
+        ``-softplus(w) s^2`` for a task ``s`` anchor spacings away from robot ``i``'s anchor:
+        at initialisation greedy decoding sends each task to the robot of the nearest anchor
+        (with ``mass`` anchors, a sweep of equal task counts), and training refines it.
+        ``softplus(w) = w_0`` at initialisation; 0: no prior. Needs a symmetry breaker.
+    """
+
+    hidden: int = 64
+    layers: int = 1
+    heads: int = 1
+    attention: str = "gat"
+    robot_channel: str = "gin"
+    symmetry: str = "none"
+    relative: bool = False
+    ffn: bool = False
+    clip: float = 10.0
+    knn: int = 8
+    pair: bool = False
+    prior: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.hidden < 1 or self.layers < 1 or self.heads < 1:
+            raise HaloError("hidden, layers and heads must be positive")
+        if self.hidden % self.heads:
+            raise HaloError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
+        for name, value, allowed in (
+            ("attention", self.attention, ATTENTIONS),
+            ("robot_channel", self.robot_channel, ROBOT_CHANNELS),
+            ("symmetry", self.symmetry, SYMMETRIES),
+        ):
+            if value not in allowed:
+                raise HaloError(f"unknown {name} {value!r}; choose from {allowed}")
+        if (self.pair or self.prior) and self.symmetry == "none":
+            raise HaloError("pair and prior need a symmetry breaker (symmetry 'index' or 'mass')")
+        if self.prior < 0:
+            raise HaloError(f"prior must be non-negative, got {self.prior}")
+        if self.clip < 0 or self.knn < 0:
+            raise HaloError("clip and knn must be non-negative")
+
+    @classmethod
+    def named(cls, name: str) -> ModelConfig:
+        """The ``paper`` or ``default`` configuration."""
+        if name not in PRESETS:
+            raise HaloError(f"unknown model configuration {name!r}; choose from {list(PRESETS)}")
+        return PRESETS[name]
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ModelConfig:
+        known = {f.name for f in fields(cls)}
+        extra = set(data) - known
+        if extra:
+            raise HaloError(f"unknown model configuration keys {sorted(extra)}")
+        return cls(**data)
+
+
+PRESETS = {
+    "paper": ModelConfig(),
+    "default": ModelConfig(
+        layers=2,
+        heads=4,
+        attention="gatv2",
+        robot_channel="attention",
+        symmetry="mass",
+        relative=True,
+        ffn=True,
+        pair=True,
+        prior=3.0,
+        clip=3.0,
+    ),
+}
+
+
+def _masked_softmax(scores: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Tensor:
+    """Softmax over ``dim`` restricted to ``mask``; all-masked rows give zeros."""
+    scores = scores.masked_fill(~mask, -1e9)
+    return torch.softmax(scores, dim=dim) * mask
+
+
+class DenseGIN(nn.Module):
+    """GIN (Xu et al. 2019) on a dense adjacency.
+
+    ``a_i = MLP((1 + eps) h_i + sum_{u : adj[i, u]} h_u)``.
+
+    Shapes: ``h`` (B, S, d), ``adj`` (B, S, S) bool -> (B, S, d).
+    """
+
+    def __init__(self, d: int) -> None:
+        super().__init__()
+        self.eps = nn.Parameter(torch.zeros(1))
+        self.mlp = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, d))
+
+    def forward(self, h: torch.Tensor, adj: torch.Tensor, edge=None) -> torch.Tensor:
+        return self.mlp((1 + self.eps) * h + adj.to(h.dtype) @ h)
+
+
+class DenseGAT(nn.Module):
+    """Bipartite multi-head graph attention, source nodes into destination nodes.
+
+    Static (GAT, Velickovic et al. 2018)::
+
+        e_ij = LeakyReLU(a_d . W_d h_i + a_s . W_s h_j [+ a_e . W_e e_ij])
+
+    dynamic (GATv2, Brody et al. 2022)::
+
+        e_ij = a . LeakyReLU(W_d h_i + W_s h_j [+ W_e e_ij])
+
+    per head; ``alpha_ij = softmax_{j : adj[i, j]} e_ij``;
+    ``a_i = concat_h sum_j alpha_ij W_s h_j + b``.
+
+    Shapes: ``h_dst`` (B, D, d), ``h_src`` (B, S, d), ``adj`` (B, D, S) bool, ``edge``
+    (B, D, S, e) or None -> (B, D, d). Destinations without sources get ``b``.
+    """
+
+    def __init__(self, d: int, heads: int, dynamic: bool, edge_dim: int = 0) -> None:
+        super().__init__()
+        self.h, self.c, self.dynamic = heads, d // heads, dynamic
+        self.w_s = nn.Linear(d, d, bias=False)
+        self.w_d = nn.Linear(d, d, bias=False)
+        self.w_e = nn.Linear(edge_dim, d, bias=False) if edge_dim else None
+        self.att = nn.Parameter(torch.randn(heads, self.c) / math.sqrt(self.c))
+        if not dynamic:
+            self.att_d = nn.Parameter(torch.randn(heads, self.c) / math.sqrt(self.c))
+        self.bias = nn.Parameter(torch.zeros(d))
+
+    def forward(
+        self, h_dst: torch.Tensor, h_src: torch.Tensor, adj: torch.Tensor, edge=None
+    ) -> torch.Tensor:
+        b, nd, _ = h_dst.shape
+        ns = h_src.shape[1]
+        xs = self.w_s(h_src).view(b, ns, self.h, self.c)
+        xd = self.w_d(h_dst).view(b, nd, self.h, self.c)
+        xe = None
+        if self.w_e is not None and edge is not None:
+            xe = self.w_e(edge).view(b, nd, ns, self.h, self.c)
+        if self.dynamic:
+            z = xd[:, :, None] + xs[:, None]
+            if xe is not None:
+                z = z + xe
+            e = (nn.functional.leaky_relu(z, 0.2) * self.att).sum(-1)  # (B, D, S, H)
+        else:
+            e = (xd * self.att_d).sum(-1)[:, :, None] + (xs * self.att).sum(-1)[:, None]
+            if xe is not None:
+                e = e + (xe * self.att).sum(-1)
+            e = nn.functional.leaky_relu(e, 0.2)
+        alpha = _masked_softmax(e, adj[..., None], dim=2)
+        out = torch.einsum("bdsh,bshc->bdhc", alpha, xs).reshape(b, nd, self.h * self.c)
+        return out + self.bias
+
+
+class HaloLayer(nn.Module):
+    """One round of the three channels and COMBINE (see the module docstring)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        d = cfg.hidden
+        if cfg.robot_channel == "gin":
+            self.rr = DenseGIN(d)
+        else:
+            self.rr = DenseGAT(d, cfg.heads, dynamic=True, edge_dim=4)
+        self.tr = DenseGAT(
+            d, cfg.heads, dynamic=cfg.attention == "gatv2", edge_dim=3 if cfg.relative else 0
+        )
+        self.tt = DenseGIN(d)
+        self.gin_rr = cfg.robot_channel == "gin"
+        self.ffn_r = self.ffn_t = None
+        if cfg.ffn:
+            self.ffn_r, self.ffn_t = (
+                nn.Sequential(nn.LayerNorm(d), nn.Linear(d, 2 * d), nn.ReLU(), nn.Linear(2 * d, d))
+                for _ in range(2)
+            )
+
+    def forward(self, h_t, h_r, g: GraphBatch, rr_adj, rr_edge, tr_edge):
+        if self.gin_rr:
+            a_tau = self.rr(h_r, rr_adj)
+        else:
+            a_tau = self.rr(h_r, h_r, rr_adj, rr_edge)
+        a_r = self.tr(h_r, h_t, g.task_robot, tr_edge)
+        a_n = self.tt(h_t, g.task_task)
+        h_r = (h_r + a_tau + a_r) / 3
+        h_t = (h_t + a_n) / 2
+        if self.ffn_r is not None:
+            h_r = h_r + self.ffn_r(h_r)
+            h_t = h_t + self.ffn_t(h_t)
+        return h_t, h_r
+
+
+def _angle(v: torch.Tensor) -> torch.Tensor:
+    """Angle in ``[0, 2 pi)`` of vectors ``(..., 2)``."""
+    return torch.remainder(torch.atan2(v[..., 1], v[..., 0]), 2 * math.pi)
+
+
+def robot_anchors(g: GraphBatch, mode: str) -> torch.Tensor:
+    """Symmetry-breaking angle ``phi`` of each robot, shape ``(B, M)`` (see ModelConfig)."""
+    rmask, tmask = g.robot_mask, g.task_mask
+    m_real = rmask.sum(1, keepdim=True).clamp(min=1)
+    centre = (g.robot_xy * rmask[..., None]).sum(1, keepdim=True) / m_real[..., None]
+    off = g.robot_xy - centre
+    key = torch.where(off.norm(dim=-1) > 1e-6, _angle(off), -1.0)
+    key = torch.where(rmask, key, 10.0)  # padding last
+    m = key.shape[1]
+    order = torch.argsort(key + torch.arange(m) * 1e-7, dim=1, stable=True)
+    rank = torch.argsort(order, dim=1).float()
+    q = (rank + 0.5) / m_real
+    if mode == "index":
+        return 2 * math.pi * q
+    theta = torch.where(tmask, _angle(g.task_xy - centre), 10.0)
+    theta, _ = torch.sort(theta, dim=1)
+    n_real = tmask.sum(1, keepdim=True)
+    idx = (q * n_real).floor().long().clamp(max=(n_real - 1).clamp(min=0))
+    if theta.shape[1] == 0:
+        return 2 * math.pi * q
+    phi = torch.gather(theta, 1, idx.clamp(min=0))
+    return torch.where(n_real > 0, phi, 2 * math.pi * q)
+
+
+class HaloNet(nn.Module):
+    """The allocator: ``forward(graph) -> log P`` of shape ``(B, N, M)``.
+
+    ``log P[b, j, i]`` is the log-probability that task ``j`` goes to robot ``i``; it sums (in
+    probability) to one over the robots that see task ``j`` and is ``-inf`` for the others, for
+    padding, and for tasks no robot sees.
+    """
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = cfg = config
+        d = cfg.hidden
+        task_in = 2 + (3 if cfg.relative else 0)
+        robot_in = 5 + (5 if cfg.relative else 0) + (2 if cfg.symmetry != "none" else 0)
+        self.embed_t = nn.Linear(task_in, d)
+        self.embed_r = nn.Linear(robot_in, d)
+        self.layers = nn.ModuleList(HaloLayer(cfg) for _ in range(cfg.layers))
+        self.w_q = nn.Linear(d, d, bias=False)
+        self.w_k = nn.Linear(d, d, bias=False)
+        self.prior = None
+        if cfg.prior > 0:  # softplus^{-1}(w_0)
+            w0 = cfg.prior if cfg.prior > 20 else math.log(math.expm1(cfg.prior))
+            self.prior = nn.Parameter(torch.tensor(w0))
+        self.pair = None
+        if cfg.pair:
+            self.pair = nn.Sequential(nn.Linear(5, 16), nn.ReLU(), nn.Linear(16, 1))
+
+    def pair_features(self, g: GraphBatch, phi: torch.Tensor) -> torch.Tensor:
+        """(B, N, M, 5): ``(cos, sin)(theta_j - phi_i), t_j - l_i, |t_j - l_i|``."""
+        rmask = g.robot_mask
+        m_real = rmask.sum(1, keepdim=True).clamp(min=1)
+        centre = (g.robot_xy * rmask[..., None]).sum(1, keepdim=True) / m_real[..., None]
+        theta = _angle(g.task_xy - centre)  # (B, N)
+        delta = theta[:, :, None] - phi[:, None, :]
+        diff = g.task_xy[:, :, None] - g.robot_xy[:, None]  # (B, N, M, 2)
+        return torch.cat(
+            [delta.cos()[..., None], delta.sin()[..., None], diff, diff.norm(dim=-1, keepdim=True)],
+            -1,
+        )
+
+    def features(self, g: GraphBatch):
+        """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ..."""
+        cfg = self.config
+        rmask, tmask = g.robot_mask, g.task_mask
+        x_t = [g.task_xy]
+        x_r = [g.robot_xy, g.depot_xy, g.rho[..., None]]
+        m_real = rmask.sum(1, keepdim=True).clamp(min=1)
+        eye = torch.eye(rmask.shape[1], dtype=torch.bool)[None] & rmask[:, :, None]
+        phi = None
+        if cfg.symmetry != "none":
+            phi = robot_anchors(g, cfg.symmetry)
+            x_r.append(torch.stack([phi.cos(), phi.sin()], -1))
+        tr_edge = None
+        if cfg.relative:
+            centre = (g.robot_xy * rmask[..., None]).sum(1, keepdim=True) / m_real[..., None]
+            n_real = tmask.sum(1, keepdim=True).clamp(min=1)
+            t_centre = (g.task_xy * tmask[..., None]).sum(1, keepdim=True) / n_real[..., None]
+            rel = g.task_xy - centre
+            radius = rel.norm(dim=-1, keepdim=True)
+            ang = _angle(rel)[..., None]
+            x_t.append(torch.cat([ang.cos(), ang.sin(), radius], -1))
+            x_r += [
+                g.robot_xy - centre,
+                t_centre - g.robot_xy,
+                (1.0 / m_real)[..., None].expand(-1, rmask.shape[1], 1),
+            ]
+            diff = g.task_xy[:, None] - g.robot_xy[:, :, None]  # (B, M, N, 2)
+            tr_edge = torch.cat([diff, diff.norm(dim=-1, keepdim=True)], -1)
+        rr_adj = g.robot_robot
+        rr_edge = None
+        if cfg.robot_channel == "attention":
+            rr_adj = rr_adj | eye
+            dxy = g.robot_xy[:, None] - g.robot_xy[:, :, None]  # (B, M, M, 2): l_u - l_i
+            if phi is None:
+                dphi = torch.zeros_like(dxy)
+            else:
+                delta = phi[:, None] - phi[:, :, None]
+                dphi = torch.stack([delta.cos(), delta.sin()], -1)
+            rr_edge = torch.cat([dxy, dphi], -1)
+        x_t = torch.cat(x_t, -1) * tmask[..., None]
+        x_r = torch.cat(x_r, -1) * rmask[..., None]
+        return x_t, x_r, rr_adj, rr_edge, tr_edge, phi
+
+    def forward(self, g: GraphBatch) -> torch.Tensor:
+        x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g)
+        h_t, h_r = self.embed_t(x_t), self.embed_r(x_r)
+        for layer in self.layers:
+            h_t, h_r = layer(h_t, h_r, g, rr_adj, rr_edge, tr_edge)
+        q, k = self.w_q(h_r), self.w_k(h_t)
+        u = k @ q.transpose(1, 2) / math.sqrt(q.shape[-1])  # (B, N, M)
+        pf = None
+        if self.pair is not None or self.prior is not None:
+            pf = self.pair_features(g, phi)  # (B, N, M, 5)
+        if self.pair is not None:
+            u = u + self.pair(pf)[..., 0]
+        if self.config.clip > 0:
+            u = self.config.clip * torch.tanh(u)
+        if self.prior is not None:  # added after the clipping: the learned terms stay bounded
+            m_real = g.robot_mask.sum(1).clamp(min=1).to(u.dtype)[:, None, None]
+            spacing2 = (m_real / (2 * math.pi)) ** 2 * 2 * (1 - pf[..., 0])
+            u = u - nn.functional.softplus(self.prior) * spacing2
+        view = g.task_robot.transpose(1, 2)  # (B, N, M)
+        logp = torch.log_softmax(u.masked_fill(~view, -1e9), dim=-1)
+        return logp.masked_fill(~view, -math.inf)
+
+
+def save_model(model: HaloNet, path: str | Path) -> Path:
+    """Write ``{format, version, config, state_dict}`` to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(
+        {
+            "format": FORMAT,
+            "version": FORMAT_VERSION,
+            "config": asdict(model.config),
+            "state_dict": model.state_dict(),
+        },
+        path,
+    )
+    return path
+
+
+def model_from_checkpoint(data: dict, source: str = "checkpoint") -> HaloNet:
+    """Rebuild a :class:`HaloNet` from a loaded checkpoint dict, strictly."""
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise HaloError(f"{source} is not a halo_vrp model checkpoint")
+    if data.get("version") != FORMAT_VERSION:
+        raise HaloError(
+            f"{source} has checkpoint format version {data.get('version')}, "
+            f"this halo_vrp reads version {FORMAT_VERSION}"
+        )
+    model = HaloNet(ModelConfig.from_dict(data["config"]))
+    try:
+        model.load_state_dict(data["state_dict"], strict=True)
+    except RuntimeError as err:
+        first = str(err).splitlines()[0]
+        raise HaloError(f"{source} does not match its configuration: {first}") from None
+    model.eval()
+    return model
+
+
+def load_model(path: str | Path) -> HaloNet:
+    """Load a model written by :func:`save_model` (or a training checkpoint's weights)."""
+    path = Path(path)
+    if not path.is_file():
+        raise HaloError(f"no model checkpoint at {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises several types for unreadable files
+        raise HaloError(f"cannot read model checkpoint {path}: {err}") from None
+    if isinstance(data, dict) and "model" in data and "format" not in data:
+        data = data["model"]  # a training checkpoint
+    return model_from_checkpoint(data, str(path))
+
+
+def load_default_model(name: str = "default") -> HaloNet:
+    """The shipped weights ``halo_vrp/weights/{name}.pt`` (``default`` or ``paper``)."""
+    ref = resources.files("halo_vrp") / "weights" / f"{name}.pt"
+    with resources.as_file(ref) as path:
+        if not path.is_file():
+            raise HaloError(f"no shipped weights named {name!r}")
+        return load_model(path)

@@ -1,0 +1,388 @@
+"""The training loop: instances drawn on the fly, REINFORCE, validation, logs and checkpoints.
+
+Every step draws its instances and its allocation samples from generators seeded by
+``(seed, step)`` alone, so a run's randomness does not depend on its history: a run resumed
+from a checkpoint (model, optimizer and step) continues exactly as the uninterrupted one.
+
+Outputs in ``out_dir``: ``config.json``, ``log.csv`` (one row every ``val_every`` steps),
+``tb/`` (TensorBoard, when installed), ``checkpoint.pt`` (training state, every
+``ckpt_every`` steps), ``best.pt`` (model with the best mean of the two validation makespans,
+centre depot and one depot per robot) and
+``final.pt`` (model after the last step).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from halo_vrp.errors import HaloError
+from halo_vrp.model import HaloNet, ModelConfig, model_from_checkpoint, save_model
+from halo_vrp.policy import greedy_lengths, offline_log_probs, sample_assignments
+from halo_vrp.routing.base import route_allocation
+from halo_vrp.train.curriculum import Curriculum, sample_batch
+from halo_vrp.train.reinforce import BASELINES, reinforce_loss, robot_credit_loss
+
+CHECKPOINT_FORMAT = "halo_vrp.train"
+CHECKPOINT_VERSION = 1
+LOG_FIELDS = (
+    "step",
+    "instances",
+    "train_makespan",
+    "val_centre",
+    "val_multi",
+    "loss",
+    "wall_s",
+    "instances_per_s",
+)
+VAL_SEED = 20240601  # the validation sets are the same for every run
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that defines a training run (all plain values, so ``TrainConfig(**kw)``).
+
+    Parameters
+    ----------
+    model
+        Named architecture (``default`` or ``paper``, see :class:`ModelConfig`).
+    model_overrides
+        :class:`ModelConfig` fields changed from the named architecture (ablations).
+    seed
+        Seeds the initial weights, the instances and the samples.
+    steps
+        Optimizer steps.
+    batch_size, samples
+        Instances per step and sampled allocations per instance (``B x K`` routed per step).
+    num_tasks, num_robots
+        Training instance size (the paper: 100 and 10).
+    lr, lr_final, grad_clip
+        Adam learning rate, decayed linearly to ``lr * lr_final`` at the last step (1: constant);
+        gradient-norm clipping (0: none).
+    baseline, normalise_advantage, robot_credit
+        REINFORCE baseline (``instance`` or ``batch``), advantage normalisation, and the weight
+        ``lambda`` of the per-robot credit term (0: off), see :mod:`halo_vrp.train.reinforce`.
+    curriculum, ramp_steps
+        Use the depot curriculum (else centre depot only), reaching its end after
+        ``ramp_steps`` (0: half the run).
+    val_size, val_every, ckpt_every
+        Validation instances per set (centre depot and one depot per robot, fixed seeds),
+        validation/log period and checkpoint period (a multiple of ``val_every``).
+    threads
+        Torch and numba threads used by the run.
+    router_kicks
+        Iterated-local-search kicks of the training router (0: local search only, cheap).
+    """
+
+    model: str = "default"
+    model_overrides: dict = field(default_factory=dict)
+    seed: int = 0
+    steps: int = 20000
+    batch_size: int = 16
+    samples: int = 8
+    num_tasks: int = 100
+    num_robots: int = 10
+    lr: float = 1e-3
+    lr_final: float = 1.0
+    grad_clip: float = 1.0
+    baseline: str = "instance"
+    normalise_advantage: bool = False
+    robot_credit: float = 0.0
+    curriculum: bool = True
+    ramp_steps: int = 0
+    val_size: int = 64
+    val_every: int = 100
+    ckpt_every: int = 500
+    threads: int = 1
+    router_kicks: int = 0
+
+    def __post_init__(self) -> None:
+        _ = self.model_config  # validates the name and the overrides
+        for name in ("steps", "batch_size", "samples", "num_tasks", "num_robots", "val_size"):
+            if getattr(self, name) < 1:
+                raise HaloError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.val_every < 1 or self.ckpt_every < 1 or self.ckpt_every % self.val_every:
+            raise HaloError("ckpt_every must be a positive multiple of val_every")
+        if self.baseline not in BASELINES:
+            raise HaloError(f"unknown baseline {self.baseline!r}; choose from {BASELINES}")
+        if self.baseline == "instance" and self.samples < 2:
+            raise HaloError("the instance baseline needs samples >= 2")
+        if not 0 < self.lr_final <= 1 or self.robot_credit < 0:
+            raise HaloError("lr_final must lie in (0, 1] and robot_credit must be non-negative")
+        if self.lr <= 0 or self.grad_clip < 0 or self.ramp_steps < 0 or self.threads < 1:
+            raise HaloError("lr must be positive; grad_clip, ramp_steps >= 0; threads >= 1")
+
+    @classmethod
+    def quick(cls, **overrides) -> TrainConfig:
+        """A run of a few seconds for CI and smoke tests."""
+        base = dict(
+            steps=20,
+            batch_size=4,
+            samples=4,
+            num_tasks=20,
+            num_robots=3,
+            val_size=8,
+            val_every=5,
+            ckpt_every=10,
+        )
+        return cls(**{**base, **overrides})
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TrainConfig:
+        known = {f.name for f in fields(cls)}
+        extra = set(data) - known
+        if extra:
+            raise HaloError(f"unknown training configuration keys {sorted(extra)}")
+        return cls(**data)
+
+    @property
+    def model_config(self) -> ModelConfig:
+        base = asdict(ModelConfig.named(self.model))
+        unknown = set(self.model_overrides) - set(base)
+        if unknown:
+            raise HaloError(f"unknown model_overrides keys {sorted(unknown)}")
+        return ModelConfig(**{**base, **self.model_overrides})
+
+    @property
+    def schedule(self) -> Curriculum:
+        ramp = self.ramp_steps or max(1, self.steps // 2)
+        return Curriculum(ramp_steps=ramp, enabled=self.curriculum)
+
+
+def _validation_sets(cfg: TrainConfig) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(VAL_SEED)
+    n, m, v = cfg.num_tasks, cfg.num_robots, cfg.val_size
+    tasks = rng.random((v, n, 2))
+    centre = np.full((v, m, 2), 0.5)
+    tasks_multi = rng.random((v, n, 2))
+    own = rng.random((v, m, 2))
+    return {"val_centre": (tasks, centre, centre), "val_multi": (tasks_multi, own, own)}
+
+
+def _router(cfg: TrainConfig):
+    from halo_vrp.routing.numba_router import NumbaRouter
+
+    return NumbaRouter(kicks=cfg.router_kicks)
+
+
+def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[float, float]:
+    """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss)."""
+    rng = np.random.default_rng([cfg.seed, step])
+    tasks, starts, ends = sample_batch(
+        rng, cfg.batch_size, cfg.num_tasks, cfg.num_robots, cfg.schedule, step
+    )
+    gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
+    b, k, n = cfg.batch_size, cfg.samples, cfg.num_tasks
+    logp = offline_log_probs(model, tasks, starts, ends)  # (B, N, M)
+    assign = sample_assignments(logp, k, gen)  # (B, K, N)
+    chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
+    log_prob = chosen.sum(-1)  # (B, K)
+    lengths, _ = route_allocation(
+        router,
+        np.repeat(tasks, k, 0),
+        assign.reshape(b * k, n).numpy(),
+        np.repeat(starts, k, 0),
+        np.repeat(ends, k, 0),
+    )
+    cost = torch.as_tensor(lengths.max(1).reshape(b, k), dtype=torch.float32)
+    loss = reinforce_loss(log_prob, cost, cfg.baseline, cfg.normalise_advantage)
+    if cfg.robot_credit > 0:
+        per_robot = torch.as_tensor(lengths.reshape(b, k, -1), dtype=torch.float32)
+        loss = loss + cfg.robot_credit * robot_credit_loss(chosen, assign, per_robot)
+    frac = (step - 1) / max(1, cfg.steps - 1)
+    for group in optimizer.param_groups:  # stateless schedule: resumes exactly
+        group["lr"] = cfg.lr * (1 - (1 - cfg.lr_final) * frac)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.grad_clip > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+    optimizer.step()
+    return float(cost.mean()), float(loss.detach())
+
+
+def validate(model, sets, router) -> dict[str, float]:
+    """Mean greedy makespan of each validation set."""
+    return {
+        name: float(greedy_lengths(model, *data, router=router).max(1).mean())
+        for name, data in sets.items()
+    }
+
+
+def _save_state(path: Path, cfg, model, optimizer, step, best, wall) -> None:
+    tmp = path.with_suffix(".tmp")
+    torch.save(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "version": CHECKPOINT_VERSION,
+            "config": asdict(cfg),
+            "step": step,
+            "model": {
+                "format": "halo_vrp.model",
+                "version": 1,
+                "config": asdict(model.config),
+                "state_dict": model.state_dict(),
+            },
+            "optimizer": optimizer.state_dict(),
+            "best_val": best,
+            "wall_s": wall,
+        },
+        tmp,
+    )
+    tmp.replace(path)  # atomic: a kill never leaves half a checkpoint
+
+
+def _load_state(path: Path, cfg: TrainConfig) -> dict:
+    data = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(data, dict) or data.get("format") != CHECKPOINT_FORMAT:
+        raise HaloError(f"{path} is not a halo_vrp training checkpoint")
+    if data.get("version") != CHECKPOINT_VERSION:
+        raise HaloError(f"{path} has training checkpoint version {data.get('version')}")
+    if data["config"] != asdict(cfg):
+        diff = sorted(k for k in data["config"] if data["config"][k] != asdict(cfg).get(k))
+        raise HaloError(f"cannot resume {path}: its configuration differs in {diff}")
+    return data
+
+
+def _tensorboard(out_dir: Path, purge_step: int | None):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is an optional dependency
+        return None
+    return SummaryWriter(str(out_dir / "tb"), purge_step=purge_step)
+
+
+def train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    resume: bool = False,
+    progress: bool = False,
+    stop_after: int | None = None,
+) -> Path:
+    """Train a model and return the path of its final weights (``out_dir/final.pt``).
+
+    Parameters
+    ----------
+    config
+        The run.
+    out_dir
+        Where logs and checkpoints go (created).
+    resume
+        Continue from ``out_dir/checkpoint.pt`` (which must exist and hold the same config);
+        the continued run reproduces the uninterrupted one exactly.
+    progress
+        Show a tqdm progress bar with the latest makespans.
+    stop_after
+        Stop after this step as if the run were killed there (for tests); a checkpoint is
+        written at that step. The returned path then holds the weights at that step.
+    """
+    cfg = config
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path, log_path = out / "checkpoint.pt", out / "log.csv"
+    threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    # Tiny Adam moments and gradients become denormal floats, which made steps 7x slower.
+    torch.set_flush_denormal(True)
+    try:
+        import numba
+
+        numba_threads = numba.get_num_threads()
+        numba.set_num_threads(min(cfg.threads, numba.config.NUMBA_NUM_THREADS))
+    except ImportError:  # pragma: no cover - numba is a dependency
+        numba, numba_threads = None, None
+
+    torch.manual_seed(cfg.seed)
+    model = HaloNet(cfg.model_config)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    start, best, wall0 = 0, float("inf"), 0.0
+    rows: list[dict] = []
+    if resume:
+        if not ckpt_path.is_file():
+            raise HaloError(f"nothing to resume: no {ckpt_path}")
+        state = _load_state(ckpt_path, cfg)
+        model = model_from_checkpoint(state["model"], str(ckpt_path))
+        optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        optimizer.load_state_dict(state["optimizer"])
+        start, best, wall0 = state["step"], state["best_val"], state["wall_s"]
+        if log_path.is_file():
+            with log_path.open() as f:
+                rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
+    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    with log_path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, LOG_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    router = _router(cfg)
+    # numba's OpenMP layer resets the OpenMP thread count when it starts (to its own count),
+    # and torch shares it: start it now, then set torch's threads (oversubscribed torch
+    # threads on a busy machine made every op 100-1000x slower).
+    router.route(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 1, 2)), np.ones(1, np.int64))
+    torch.set_num_threads(cfg.threads)
+    val_sets = _validation_sets(cfg)
+    tb = _tensorboard(out, start if resume else None)
+    end = cfg.steps if stop_after is None else min(cfg.steps, stop_after)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=cfg.steps, initial=start, desc=f"train {cfg.model}", unit="step")
+    model.train()
+    t0 = time.perf_counter()
+    window: list[tuple[float, float]] = []
+    try:
+        for step in range(start + 1, end + 1):
+            window.append(train_step(model, optimizer, cfg, step, router))
+            if bar is not None:
+                bar.update(1)
+            if step % cfg.val_every and step != end:
+                continue
+            torch.set_num_threads(cfg.threads)  # in case a library reset it
+            vals = validate(model, val_sets, router)
+            wall = wall0 + time.perf_counter() - t0
+            row = {
+                "step": step,
+                "instances": step * cfg.batch_size,
+                "train_makespan": round(float(np.mean([w[0] for w in window])), 6),
+                "val_centre": round(vals["val_centre"], 6),
+                "val_multi": round(vals["val_multi"], 6),
+                "loss": round(float(np.mean([w[1] for w in window])), 6),
+                "wall_s": round(wall, 2),
+                "instances_per_s": round(step * cfg.batch_size / max(wall, 1e-9), 2),
+            }
+            window = []
+            with log_path.open("a", newline="") as f:
+                csv.DictWriter(f, LOG_FIELDS).writerow(row)
+            if tb is not None:
+                for key in ("train_makespan", "val_centre", "val_multi", "loss"):
+                    tb.add_scalar(key, row[key], step)
+            if bar is not None:
+                bar.set_postfix(train=row["train_makespan"], val=row["val_centre"])
+            score = (vals["val_centre"] + vals["val_multi"]) / 2
+            if score < best:
+                best = score
+                save_model(model, out / "best.pt")
+            if step % cfg.ckpt_every == 0 or step == end:
+                _save_state(ckpt_path, cfg, model, optimizer, step, best, wall)
+    finally:
+        if bar is not None:
+            bar.close()
+        if tb is not None:
+            tb.close()
+        torch.set_num_threads(threads)
+        torch.set_flush_denormal(False)
+        if numba is not None:
+            numba.set_num_threads(numba_threads)
+    model.eval()
+    return save_model(model, out / "final.pt")
+
+
+def config_with(config: TrainConfig, **changes) -> TrainConfig:
+    """``config`` with some fields changed (validated again)."""
+    return replace(config, **changes)
