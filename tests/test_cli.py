@@ -93,3 +93,18 @@ def test_simulate_writes_result_and_trace(tmp_path):
     assert data["tasks_completed"] == data["tasks_total"] == 12
     assert data["makespan"] >= data["completion_time"]
     assert trace.stat().st_size > 0
+
+
+def test_bad_checkpoint_gives_one_error_line(tmp_path, capsys):
+    bad = tmp_path / "bad.pt"
+    bad.write_text("junk")
+    assert main(["solve", "--model", str(bad), "--output-dir", str(tmp_path)]) == 2
+    assert "not a torch checkpoint" in _error_line(capsys)
+
+
+def test_default_solve_uses_shipped_model(tmp_path):
+    assert main(["solve", "--output-dir", str(tmp_path), "--plot"]) == 0
+    data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+    assert data["method"] == "halo-greedy"
+    assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
+    assert (tmp_path / "default_n100_m10.png").exists()

@@ -458,7 +458,9 @@ def load_model(path: str | Path) -> HaloNet:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for unreadable files
-        raise HaloError(f"cannot read model checkpoint {path}: {err}") from None
+        raise HaloError(
+            f"cannot read model checkpoint {path}: not a torch checkpoint ({type(err).__name__})"
+        ) from None
     if isinstance(data, dict) and "model" in data and "format" not in data:
         data = data["model"]  # a training checkpoint
     return model_from_checkpoint(data, str(path))
