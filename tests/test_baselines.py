@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -94,11 +92,13 @@ def test_same_seed_same_answer():
     assert all(np.array_equal(a, b) for a, b in zip(first.routes, second.routes, strict=True))
 
 
-def test_time_limit_is_respected():
+def test_time_limited_polish_stops_with_a_valid_no_worse_solution():
+    # only a time budget, no iteration cap: the call must end by itself (how fast is measured
+    # by benchmarks/baselines.py, not here)
     start = solve_sweep(generate(200, 5, seed=12))
-    tic = time.perf_counter()
-    polish(start, time_limit_s=0.3)
-    assert time.perf_counter() - tic < 1.0
+    polished = polish(start, time_limit_s=0.3)
+    polished.validate()
+    assert polished.makespan() <= start.makespan() + 1e-9
 
 
 @pytest.mark.parametrize("depot", ["centre", "per-robot"])
