@@ -51,7 +51,8 @@ def _cmd_solve(args: argparse.Namespace) -> None:
     if args.instances:
         instances = [inst for path in args.instances for inst in io.read(path, args.robots)]
     else:  # the embedded default: a generated instance of the paper's training size
-        instances = [generate(100, args.robots or 10, seed=args.seed, name="default_n100_m10")]
+        m = args.robots or 10
+        instances = [generate(100, m, seed=args.seed, name=f"default_n100_m{m}")]
         print(f"no instance given: solving generated {instances[0].name}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
