@@ -67,7 +67,9 @@ class Policy(Protocol):
 
     ``uses_neighbours``: whether the plan depends on the neighbours (then a change of neighbour
     set or of their plans triggers a replan). ``uses_silent``: whether the view should carry the
-    robots seen but not heard.
+    robots seen but not heard. An optional ``central`` attribute, true for a central planner
+    (not a decentralised one), gives every robot's view all active tasks and every other alive
+    robot as a neighbour, with its current plan.
     """
 
     name: str

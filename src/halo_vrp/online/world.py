@@ -255,6 +255,9 @@ class World:
     # ---------------------------------------------------------------- planning
     def _view(self, i: int, outstanding: np.ndarray, heard: list[int]) -> RobotView:
         ids = np.flatnonzero(outstanding)
+        central = getattr(self.policy, "central", False)
+        if central:
+            heard = [int(j) for j in self._alive if j != i]
         nb = np.array(sorted(heard), dtype=np.int64)
         npos = self.pos[nb]
         links = (
@@ -279,7 +282,10 @@ class World:
             neighbour_positions=npos,
             neighbour_depots=self.depots[nb],
             neighbour_plans=tuple(
-                np.array(self._sent_plans[(int(s), i)], dtype=np.int64) for s in nb
+                np.array(
+                    self.plans[s] if central else self._sent_plans[(int(s), i)], dtype=np.int64
+                )
+                for s in nb
             ),
             neighbour_links=links,
             silent_positions=silent_pos,
@@ -287,6 +293,11 @@ class World:
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
+        if getattr(self.policy, "central", False):
+            # a central planner (e.g. OR-Tools receding horizon) knows every active and done
+            # task, and each robot's view holds every other alive robot as a neighbour
+            self.known[alive] |= self.status != HIDDEN
+            self.known_done[alive] |= self.status == DONE
         outstanding = self.known & ~self.known_done
         changed = (outstanding != self.planned_for).any(axis=1)
         n = self.config.num_tasks
