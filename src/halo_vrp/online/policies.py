@@ -7,6 +7,7 @@ order. The simulator calls it only when that knowledge changes (see
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
@@ -44,7 +45,10 @@ class RobotView:
         positions, which the ego robot knows).
     silent_positions, silent_depots
         Shape ``(s, 2)``: robots seen within the observation radius but not heard; filled only
-        for a policy whose ``uses_silent`` is true, else empty.
+        for a policy whose ``uses_silent`` is true, else empty. A robot's depot is its published
+        home: the fleet's roster is known before the mission.
+    obs_radius, comm_radius
+        ``r`` and ``tau`` of the mission.
     """
 
     time: float
@@ -60,6 +64,8 @@ class RobotView:
     neighbour_links: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
     silent_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     silent_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    obs_radius: float = math.inf
+    comm_radius: float = math.inf
 
 
 class Policy(Protocol):

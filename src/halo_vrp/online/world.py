@@ -190,6 +190,8 @@ class World:
         self.completions: list[tuple[int, int, float, float, float]] = []
         self._sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan
         self._alive = np.flatnonzero(self.alive)
+        self.heard: list[list[int]] = [[] for _ in range(m)]
+        self._news_before, self._idle_steps = 0, 0
 
     # ---------------------------------------------------------------- learning
     def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
@@ -290,6 +292,8 @@ class World:
             neighbour_links=links,
             silent_positions=silent_pos,
             silent_depots=silent_dep,
+            obs_radius=self.config.obs_radius,
+            comm_radius=self.config.comm_radius,
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
@@ -396,44 +400,65 @@ class World:
     # ---------------------------------------------------------------- run
     def run(self) -> Outcome:
         """Simulate to the end of the mission (module docstring) and report it."""
-        cfg = self.config
-        status = "ok"
-        idle_steps = 0
         while True:
-            if self.t >= cfg.max_time - _EPS:
-                status = "max_time"
-                break
-            self.alive &= self.crash_times > self.t
-            alive = np.flatnonzero(self.alive)
-            self._alive = alive
-            news_before = self.news
-            self._sense(alive)
-            heard = self._communicate(alive)
-            self._decide(alive, heard)
-            arrivals: list[tuple[float, int, int]] = []
-            steps = {int(i): self._move(int(i), arrivals) for i in alive}
-            self._resolve(arrivals)
-            if self.beacon and self.completed == cfg.num_tasks:
-                return self._beacon_end(steps)
-            for i, pts in steps.items():
-                self.distance[i] += _length(pts)
-                if self.trace:
-                    _extend(self.waypoints[i], pts)
-            self.t += cfg.dt
-            if self.beacon:
-                continue
+            self.begin_step()
+            outcome = self.end_step()
+            if outcome is not None:
+                return outcome
+
+    def begin_step(self) -> None:
+        """First half of a step: crashed robots drop out, then sense, communicate and replan.
+
+        Afterwards ``plans`` holds each alive robot's route for this step's motion and ``heard``
+        (length ``M``) the robots whose message reached each robot; a caller may rewrite
+        ``plans`` (to known outstanding tasks) before :meth:`end_step`. ``run`` is exactly
+        ``begin_step`` then ``end_step`` until the latter returns an outcome.
+        """
+        self.alive &= self.crash_times > self.t
+        alive = np.flatnonzero(self.alive)
+        self._alive = alive
+        self._news_before = self.news
+        self._sense(alive)
+        self.heard = self._communicate(alive)
+        self._decide(alive, self.heard)
+
+    def end_step(self) -> Outcome | None:
+        """Second half of a step: move, resolve arrivals, advance the clock, test the ending.
+
+        Returns
+        -------
+        Outcome or None
+            The mission's outcome if it ended in this step (module docstring), else ``None``.
+        """
+        cfg = self.config
+        arrivals: list[tuple[float, int, int]] = []
+        steps = {int(i): self._move(int(i), arrivals) for i in self._alive}
+        self._resolve(arrivals)
+        if self.beacon and self.completed == cfg.num_tasks:
+            return self._beacon_end(steps)
+        for i, pts in steps.items():
+            self.distance[i] += _length(pts)
+            if self.trace:
+                _extend(self.waypoints[i], pts)
+        self.t += cfg.dt
+        if not self.beacon:
             survivors = np.flatnonzero(self.alive & (self.crash_times > self.t))
             if not self.at_home[survivors].all():
-                idle_steps = 0
-                continue
-            if self.completed == cfg.num_tasks:
+                self._idle_steps = 0
+            elif self.completed == cfg.num_tasks:
                 end = max(self.last_completion, float(self.home_time[survivors].max()))
-                return self._outcome(end, status)
-            idle_steps = idle_steps + 1 if self.news == news_before else 0
-            if idle_steps >= 2:
-                status = "incomplete"
-                break
-        return self._outcome(float("nan"), status)
+                return self._outcome(end, "ok")
+            else:
+                # every survivor home with tasks left: give up after two steps learning nothing
+                idle = self.news == self._news_before
+                self._idle_steps = self._idle_steps + 1 if idle else 0
+                if self._idle_steps >= 2:
+                    return self._outcome(float("nan"), "incomplete")
+        # run() used to test the safety stop before each step; testing it after each is the same
+        # test, as max_time > dt means it could never fire before the first step
+        if self.t >= cfg.max_time - _EPS:
+            return self._outcome(float("nan"), "max_time")
+        return None
 
     def _beacon_end(self, steps: dict[int, list[tuple]]) -> Outcome:
         """Stop at the last completion ``t_c``; every robot alive then drives straight home."""
