@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -25,20 +26,60 @@ class Trace:
         or speed, and at the end; it moves in straight lines at constant speed between them.
     completions
         ``(task, robot, t, x, y)`` for every task done, in time order.
+    frames
+        Optional snapshots of what the fleet knew and planned, in time order, each
+        ``{"t": float, "known": [task ids known to at least one robot], "plans": [[task ids]
+        per robot]}`` (see :func:`record_frame`); ``None`` when the run did not record them.
+        They hold between their time and the next one's.
     """
 
     tasks: np.ndarray
     depots: np.ndarray
     waypoints: list[list[tuple[float, float, float]]]
     completions: list[tuple[int, int, float, float, float]]
+    frames: list[dict] | None = None
 
     def to_dict(self) -> dict:
-        return {
+        out = {
             "tasks": self.tasks.tolist(),
             "depots": self.depots.tolist(),
             "waypoints": [[list(p) for p in w] for w in self.waypoints],
             "completions": [list(c) for c in self.completions],
         }
+        if self.frames is not None:
+            out["frames"] = self.frames
+        return out
+
+
+def record_frame(
+    frames: list[dict] | None, t: float, known: np.ndarray, plans: Sequence[Sequence[int]]
+) -> None:
+    """Append one :attr:`Trace.frames` snapshot to ``frames``, if anything changed.
+
+    Parameters
+    ----------
+    frames
+        The list being built; nothing happens when ``None`` (a run without a trace).
+    t
+        The time of the snapshot.
+    known
+        Shape ``(M, N)`` booleans: which tasks each robot knows (done ones included).
+    plans
+        Each robot's planned task ids, in order.
+
+    A snapshot equal to the last one (same known set, same plans) is skipped, so recording at
+    every step costs only as many frames as there are changes, and loses nothing.
+    """
+    if frames is None:
+        return
+    snap = {
+        "t": float(t),
+        "known": np.flatnonzero(np.asarray(known).any(axis=0)).tolist(),
+        "plans": [[int(j) for j in p] for p in plans],
+    }
+    if frames and frames[-1]["known"] == snap["known"] and frames[-1]["plans"] == snap["plans"]:
+        return
+    frames.append(snap)
 
 
 def _clean(value: float) -> float | None:

@@ -57,7 +57,7 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
         duplicate_arrivals=main.duplicate_arrivals,
         targets_taken_by_others=main.targets_taken_by_others,
         distance=main.distance,
-        trace=Trace(scenario.tasks, scenario.depots, main.waypoints, main.completions)
+        trace=Trace(scenario.tasks, scenario.depots, main.waypoints, main.completions, main.frames)
         if trace
         else None,
     )

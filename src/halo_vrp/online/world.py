@@ -33,6 +33,7 @@ from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.knowledge import CoverageGrid
 from halo_vrp.online.policies import Policy, RobotView
+from halo_vrp.online.result import record_frame
 
 HIDDEN, ACTIVE, DONE = 0, 1, 2
 _EPS = 1e-12
@@ -88,6 +89,7 @@ class Outcome:
     targets_taken_by_others: int
     waypoints: list[list[tuple[float, float, float]]] | None
     completions: list[tuple[int, int, float, float, float]] = field(default_factory=list)
+    frames: list[dict] | None = None
 
 
 def _extend(track: list[tuple[float, float, float]], points: list[tuple[float, float, float]]):
@@ -188,6 +190,7 @@ class World:
         self.trace = trace
         self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
         self.completions: list[tuple[int, int, float, float, float]] = []
+        self.frames: list[dict] | None = [] if trace else None
         self._sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan
         self._alive = np.flatnonzero(self.alive)
         self.heard: list[list[int]] = [[] for _ in range(m)]
@@ -431,6 +434,8 @@ class World:
             The mission's outcome if it ended in this step (module docstring), else ``None``.
         """
         cfg = self.config
+        # after sensing, messages and replanning, before moving uses the plans up
+        record_frame(self.frames, self.t, self.known, self.plans)
         arrivals: list[tuple[float, int, int]] = []
         steps = {int(i): self._move(int(i), arrivals) for i in self._alive}
         self._resolve(arrivals)
@@ -497,4 +502,5 @@ class World:
             targets_taken_by_others=self.taken,
             waypoints=self.waypoints,
             completions=self.completions,
+            frames=self.frames,
         )
