@@ -163,14 +163,60 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
         crash_fraction=args.crash_fraction,
         seed=args.seed,
     )
-    result = simulate(config, args.policy, trace=args.trace is not None)
+    if args.gif and not args.gif.endswith(".gif"):
+        raise HaloError(f"--gif must name a .gif file, got {args.gif}")
+    want_trace = args.trace is not None or args.gif is not None
+    if args.policy == "oracle":
+        from halo_vrp.online.oracle import oracle_result
+
+        result = oracle_result(config, trace=want_trace)
+    else:
+        result = simulate(config, args.policy, trace=want_trace)
     Path(args.json).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
     if args.trace:
         result.write_trace(args.trace)
+    if args.gif:
+        from halo_vrp.plotting import animate_run
+
+        animate_run(result.trace, config, args.gif)
+        print(f"wrote {args.gif}")
     for key in ("completion_time", "makespan", "makespan_local", "tasks_completed"):
         print(f"{key:>16}: {getattr(result, key)}")
     print(f"{'replan_ms_mean':>16}: {result.replan_ms_mean:.3f}")
     print(f"wrote {args.json}")
+
+
+SIM_POLICIES = ("halo", "halo-silent", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+
+
+def _cmd_bench_online(args: argparse.Namespace) -> None:
+    from halo_vrp.bench.online import FLEETS, bench_online
+
+    plan = {}
+    if args.policies:
+        names = tuple(p.strip() for p in args.policies.split(",") if p.strip())
+        bad = sorted(set(names) - set(SIM_POLICIES))
+        if bad or not names:
+            raise HaloError(f"unknown policies {bad}; choose from {', '.join(SIM_POLICIES)}")
+        plan["policies"] = names
+    if args.fleets:
+        try:
+            fleets = tuple(
+                tuple(int(v) for v in f.lower().split("x")) for f in args.fleets.split(",")
+            )
+        except ValueError:
+            fleets = ((),)
+        if any(len(f) != 2 or min(f) < 1 for f in fleets):
+            raise HaloError(f"--fleets takes MxN pairs like 10x100,100x1000, got {args.fleets!r}")
+        plan["fleets"] = fleets
+    else:
+        plan["fleets"] = FLEETS
+    if args.no_tau:
+        plan["taus"] = ()
+    if args.no_faults:
+        plan["faults"] = ()
+    bench_online(args.output_dir, seeds=args.seeds, jobs=args.jobs, **plan)
+    print(f"wrote {Path(args.output_dir) / 'online.md'} and online.csv")
 
 
 def _unit_float(text: str) -> float:
@@ -231,12 +277,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
     p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
     p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
-    p.add_argument("--policy", choices=("own-route", "greedy", "cbba"), default="own-route")
+    p.add_argument("--policy", choices=SIM_POLICIES, default="halo")
     p.add_argument("--message-loss", type=_unit_float, default=0.0)
     p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", required=True, help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
+    p.add_argument("--gif", help="also write an animation of the run (.gif)")
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("bench", help="benchmark suites")
@@ -251,6 +298,15 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--output-dir", default="bench_out")
     b.set_defaults(func=_cmd_bench)
+    b = bench.add_parser("online", help="Table II layout, tau sweep and faults, every policy")
+    b.add_argument("--seeds", type=_positive_int, default=20)
+    b.add_argument("--policies", help="comma-separated (default: all)")
+    b.add_argument("--fleets", help="comma-separated MxN, e.g. 10x100,100x1000 (default: all)")
+    b.add_argument("--jobs", type=_positive_int, help="worker processes (default: 2)")
+    b.add_argument("--no-tau", action="store_true", help="skip the tau sweep")
+    b.add_argument("--no-faults", action="store_true", help="skip the fault report")
+    b.add_argument("--output-dir", default="bench_online")
+    b.set_defaults(func=_cmd_bench_online)
     return parser
 
 

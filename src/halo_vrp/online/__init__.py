@@ -1,7 +1,10 @@
 """The online, decentralised setting: a partially observable multi-depot simulator and policies."""
 
 from halo_vrp.online.cbba import CBBA, auction
+from halo_vrp.online.central import OrtoolsRH
 from halo_vrp.online.config import SimConfig
+from halo_vrp.online.halo import HaloOnline
+from halo_vrp.online.oracle import oracle_result
 from halo_vrp.online.policies import Greedy, OwnRoute, Policy, RobotView, get_policy
 from halo_vrp.online.result import SimResult, Trace
 from halo_vrp.online.simulate import simulate
@@ -10,6 +13,8 @@ from halo_vrp.online.world import Scenario, World
 __all__ = [
     "CBBA",
     "Greedy",
+    "HaloOnline",
+    "OrtoolsRH",
     "OwnRoute",
     "Policy",
     "RobotView",
@@ -20,5 +25,6 @@ __all__ = [
     "World",
     "auction",
     "get_policy",
+    "oracle_result",
     "simulate",
 ]

@@ -73,9 +73,10 @@ class Policy(Protocol):
 
     ``uses_neighbours``: whether the plan depends on the neighbours (then a change of neighbour
     set or of their plans triggers a replan). ``uses_silent``: whether the view should carry the
-    robots seen but not heard. An optional ``central`` attribute, true for a central planner
-    (not a decentralised one), gives every robot's view all active tasks and every other alive
-    robot as a neighbour, with its current plan.
+    robots seen but not heard. An optional ``warm_up()`` method is called before the run, so
+    loading weights or compiling is not counted as replanning time. An optional ``central``
+    attribute, true for a central planner (not a decentralised one), gives every robot's view
+    all active tasks and every other alive robot as a neighbour, with its current plan.
     """
 
     name: str
@@ -99,6 +100,11 @@ class OwnRoute:
     name: ClassVar[str] = "own-route"
     uses_neighbours: ClassVar[bool] = False
     uses_silent: ClassVar[bool] = False
+
+    def warm_up(self) -> None:
+        """Compile the router before any replan is timed."""
+        pts = np.array([[[0.1, 0.1], [0.9, 0.1], [0.5, 0.9]]])
+        self.router.route(np.full((1, 2), 0.5), np.full((1, 2), 0.5), pts, np.array([3]))
 
     def plan(self, view: RobotView) -> np.ndarray:
         k = len(view.task_ids)
@@ -145,10 +151,25 @@ class Greedy:
 
 
 def get_policy(name: str) -> Policy:
-    """The policy registered as ``name``: ``"own-route"``, ``"greedy"`` or ``"cbba"``."""
-    from halo_vrp.online.cbba import CBBA  # cbba builds on this module
+    """The policy registered as ``name``.
 
-    policies = {"own-route": OwnRoute, "greedy": Greedy, "cbba": CBBA}
+    ``"halo"``, ``"halo-silent"`` (HALO online with silent robot nodes), ``"own-route"``,
+    ``"greedy"``, ``"cbba"`` or ``"ortools-rh"`` (central receding horizon). The offline oracle
+    is not a policy: see :func:`halo_vrp.online.oracle.oracle_result`.
+    """
+    # these modules build on this one
+    from halo_vrp.online.cbba import CBBA
+    from halo_vrp.online.central import OrtoolsRH
+    from halo_vrp.online.halo import HaloOnline
+
+    policies = {
+        "halo": HaloOnline,
+        "halo-silent": lambda: HaloOnline(silent=True),
+        "own-route": OwnRoute,
+        "greedy": Greedy,
+        "cbba": CBBA,
+        "ortools-rh": OrtoolsRH,
+    }
     try:
         return policies[name]()
     except KeyError:

@@ -30,6 +30,9 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
     """
     if isinstance(policy, str):
         policy = get_policy(policy)
+    warm_up = getattr(policy, "warm_up", None)
+    if warm_up is not None:
+        warm_up()
     scenario = Scenario.sample(config)
     with_beacon = World(
         config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario

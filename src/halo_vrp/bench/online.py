@@ -1,0 +1,289 @@
+"""``halo bench online``: the paper's Table II layout, a ``tau`` sweep and a fault report.
+
+Every policy runs on the same scenarios (a scenario is fixed by fleet, task count, hidden share
+and seed; the radii and faults do not change its draws), so columns compare side by side.
+Runs are spread over worker processes, one thread each; replanning times are per robot per
+replan and only comparable within one bench run.
+
+Tables (means over seeds; ``completion / makespan`` per cell):
+
+- ``table2``: fleets x hidden share at ``tau = 0.05``, ``r = 0.3``;
+- ``tau``: (10, 100), hidden 0, ``tau`` across the connectivity threshold;
+- ``faults``: (10, 100), hidden 0: none, 30 % message loss, 20 % robots crashing, both.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing as mp
+import os
+import time
+from collections import defaultdict
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from halo_vrp.errors import HaloError
+
+FLEETS = ((10, 100), (10, 500), (10, 1000), (50, 1000), (100, 1000))
+HIDDEN = (0.0, 0.25, 0.5)
+POLICIES = ("halo", "halo-silent", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
+MEASURES = (
+    "completion_time",
+    "makespan",
+    "makespan_local",
+    "tasks_completed",
+    "complete",
+    "replan_ms_mean",
+    "replan_ms_p95",
+    "messages",
+    "duplicate_arrivals",
+    "targets_taken_by_others",
+)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One simulation of the bench."""
+
+    table: str
+    robots: int
+    tasks: int
+    hidden: float
+    tau: float
+    fault: str
+    policy: str
+    seed: int
+
+
+def plan_runs(
+    seeds: int,
+    policies=POLICIES,
+    fleets=FLEETS,
+    hidden=HIDDEN,
+    taus=TAUS,
+    faults=tuple(FAULTS),
+    tau_policies=("halo", "halo-silent", "own-route", "cbba"),
+) -> list[Run]:
+    """Every run of the three tables; the ``tau`` and fault tables use (10, 100), hidden 0."""
+    runs = [
+        Run("table2", m, n, h, 0.05, "none", p, s)
+        for m, n in fleets
+        for h in hidden
+        for p in policies
+        for s in range(seeds)
+    ]
+    runs += [
+        Run("tau", 10, 100, 0.0, tau, "none", p, s)
+        for tau in taus
+        for p in policies
+        if p in tau_policies
+        for s in range(seeds)
+    ]
+    runs += [
+        Run("faults", 10, 100, 0.0, 0.05, f, p, s)
+        for f in faults
+        if f != "none"
+        for p in policies
+        if p != "oracle"  # the oracle ignores faults
+        for s in range(seeds)
+    ]
+    return runs
+
+
+def run_one(run: Run) -> dict:
+    """Simulate ``run`` and return its CSV row."""
+    from halo_vrp.online import SimConfig, get_policy, simulate
+    from halo_vrp.online.oracle import oracle_result
+
+    loss, crash = FAULTS[run.fault]
+    config = SimConfig(
+        run.robots,
+        run.tasks,
+        hidden=run.hidden,
+        comm_radius=run.tau,
+        message_loss=loss,
+        crash_fraction=crash,
+        seed=run.seed,
+    )
+    start = time.perf_counter()
+    if run.policy == "oracle":
+        result = oracle_result(config)
+    else:
+        result = simulate(config, get_policy(run.policy))
+    row = asdict(run)
+    full = result.to_dict()
+    row.update({k: full[k] for k in MEASURES})
+    row["wall_s"] = round(time.perf_counter() - start, 3)
+    return row
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def bench_online(
+    out_dir: str | Path,
+    seeds: int = 20,
+    jobs: int | None = None,
+    progress: bool = True,
+    **plan,
+) -> list[dict]:
+    """Run the bench, write ``online.csv`` and ``online.md`` into ``out_dir``, return the rows."""
+    if seeds < 1:
+        raise HaloError(f"seeds must be at least 1, got {seeds}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = plan_runs(seeds, **plan)
+    jobs = jobs or min(os.cpu_count() or 1, 2)
+    # one numba/torch thread per worker: the timings are per robot, and workers share the cores
+    os.environ["NUMBA_NUM_THREADS"] = "1"
+    # the biggest runs first, so the pool's tail is short
+    order = sorted(runs, key=lambda r: -r.robots * r.tasks)
+    rows: list[dict] = []
+    start = time.perf_counter()
+    from tqdm import tqdm
+
+    with mp.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool:
+        bar = tqdm(total=len(runs), desc="bench online", unit="run", disable=not progress)
+        for row in pool.imap_unordered(run_one, order):
+            rows.append(row)
+            bar.update()
+            bar.set_postfix_str(f"{row['policy']} {row['robots']}x{row['tasks']}")
+        bar.close()
+    wall = time.perf_counter() - start
+    rows.sort(
+        key=lambda r: tuple(
+            r[k] for k in ("table", "robots", "tasks", "hidden", "tau", "fault", "policy", "seed")
+        )
+    )
+    with (out / "online.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "online.md").write_text(markdown(rows, wall, jobs))
+    return rows
+
+
+def _mean(rows: list[dict], key: str) -> float:
+    vals = [r[key] for r in rows if r[key] is not None]
+    return float(np.mean(vals)) if len(vals) == len(rows) and vals else math.nan
+
+
+def _cell(rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    c, m = _mean(rows, "completion_time"), _mean(rows, "makespan")
+    bad = sum(not r["complete"] for r in rows)
+    flag = f" ({bad} incomplete)" if bad else ""
+    return f"{c:.3f} / {m:.3f}{flag}"
+
+
+def markdown(rows: list[dict], wall: float, jobs: int) -> str:
+    """The three tables, replanning times and the headline ratios as markdown."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[
+            (r["table"], r["robots"], r["tasks"], r["hidden"], r["tau"], r["fault"], r["policy"])
+        ].append(r)
+    policies = [p for p in POLICIES if any(r["policy"] == p for r in rows)]
+    seeds = max(len(v) for v in groups.values())
+    lines = [
+        "# Online bench (`halo bench online`)",
+        "",
+        f"{len(rows)} runs, {seeds} seeds per cell, {wall / 60:.1f} min wall on {jobs} worker "
+        "processes (one thread each). Cells: mean `completion_time / makespan` (makespan: "
+        "every robot home, with the mission-complete beacon). Same scenarios in every column.",
+        "",
+        "## Table II layout (tau 0.05, r 0.3)",
+        "",
+        "| robots | tasks | hidden | " + " | ".join(policies) + " |",
+        "|---|---|---|" + "---|" * len(policies),
+    ]
+    keys = sorted({k[1:4] for k in groups if k[0] == "table2"})
+    for m, n, h in keys:
+        cells = [_cell(groups.get(("table2", m, n, h, 0.05, "none", p), [])) for p in policies]
+        lines.append(f"| {m} | {n} | {h:g} | " + " | ".join(cells) + " |")
+    lines += ["", "## Replanning time per robot per replan, ms (mean / p95), Table II runs", ""]
+    lines += [
+        "| robots | tasks | " + " | ".join(policies) + " |",
+        "|---|---|" + "---|" * len(policies),
+    ]
+    for m, n in sorted({k[1:3] for k in groups if k[0] == "table2"}):
+        cells = []
+        for p in policies:
+            rs = [
+                r
+                for k, v in groups.items()
+                if k[0] == "table2" and k[1:3] == (m, n) and k[6] == p
+                for r in v
+            ]
+            cells.append(
+                f"{_mean(rs, 'replan_ms_mean'):.2f} / {_mean(rs, 'replan_ms_p95'):.2f}"
+                if rs
+                else ""
+            )
+        lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
+    taus = sorted({k[4] for k in groups if k[0] == "tau"})
+    if taus:
+        tp = [p for p in policies if any(k[0] == "tau" and k[6] == p for k in groups)]
+        lines += ["", "## tau sweep (10 robots, 100 tasks, hidden 0, r 0.3)", ""]
+        lines += [
+            "| tau | mean radio neighbours | " + " | ".join(tp) + " |",
+            "|---|---|" + "---|" * len(tp),
+        ]
+        for tau in taus:
+            cells = [_cell(groups.get(("tau", 10, 100, 0.0, tau, "none", p), [])) for p in tp]
+            lines.append(f"| {tau:g} | {9 * math.pi * tau**2:.2f} | " + " | ".join(cells) + " |")
+    fl = [f for f in FAULTS if f == "none" or any(k[0] == "faults" and k[5] == f for k in groups)]
+    if len(fl) > 1:
+        fp = [p for p in policies if p != "oracle"]
+        lines += [
+            "",
+            "## Faults (10 robots, 100 tasks, hidden 0)",
+            "",
+            "Cells: completion / makespan (runs with every task done / runs).",
+            "",
+        ]
+        lines += ["| fault | " + " | ".join(fp) + " |", "|---|" + "---|" * len(fp)]
+        for f in fl:
+            cells = []
+            for p in fp:
+                rs = (
+                    groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
+                    if f == "none"
+                    else groups.get(("faults", 10, 100, 0.0, 0.05, f, p), [])
+                )
+                done = sum(r["tasks_completed"] == r["tasks"] for r in rs)
+                cells.append(f"{_cell(rs)} ({done}/{len(rs)})" if rs else "")
+            lines.append(f"| {f} | " + " | ".join(cells) + " |")
+    oracle = groups.get(("table2", 10, 100, 0.0, 0.05, "none", "oracle"))
+    if oracle:
+        om = _mean(oracle, "makespan")
+        lines += [
+            "",
+            f"## Against the oracle at (10, 100), hidden 0 (oracle makespan {om:.3f})",
+            "",
+        ]
+        lines += [
+            "| policy | completion / oracle | makespan / oracle | makespan hidden 50 % / 0 % |",
+            "|---|---|---|---|",
+        ]
+        for p in policies:
+            if p == "oracle":
+                continue
+            rs = groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
+            r50 = groups.get(("table2", 10, 100, 0.5, 0.05, "none", p), [])
+            if rs:
+                m0 = _mean(rs, "makespan")
+                h50 = f"{_mean(r50, 'makespan') / m0:.3f}" if r50 else ""
+                lines.append(
+                    f"| {p} | {_mean(rs, 'completion_time') / om:.3f} | {m0 / om:.3f} | {h50} |"
+                )
+    return "\n".join(lines) + "\n"

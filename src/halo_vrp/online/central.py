@@ -1,0 +1,342 @@
+"""The central comparison method: OR-Tools min-max routing, re-solved over a receding horizon.
+
+:class:`OrtoolsRH` is the paper's central baseline. It is a *central* policy (its ``central``
+attribute is true; see :class:`halo_vrp.online.world.World`): every robot's view holds all
+active tasks and every other alive robot. The simulator calls it whenever the set of
+outstanding tasks changes, that is, at completions (and when a hidden task appears with one).
+Every robot replanning at one step asks for the same problem, so the policy solves it once
+(cached on time, task ids, robot ids and positions) and hands each robot its own route.
+
+The problem solved is the min-max one of :func:`halo_vrp.baselines.solve_ortools`: one vehicle
+per alive robot, starting where the robot is and ending at its own depot, arc costs the scaled
+distances, and a global span cost on the distance dimension so the longest route dominates. The
+search is ``PATH_CHEAPEST_ARC`` then guided local search, stopped by a short wall-time limit
+(and optionally after a number of solutions, which makes it independent of the machine's speed).
+Like the offline baseline, the span-cost model is known to leave robots unused on large
+problems (beyond about 100 tasks); that is OR-Tools' behaviour and is kept as is. If OR-Tools
+finds no solution within the limit, the policy falls back to the deterministic sweep baseline
+(:func:`halo_vrp.baselines.solve_sweep`) and counts it in :attr:`OrtoolsRH.fallbacks`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+from halo_vrp.errors import HaloError
+from halo_vrp.instance import Instance
+from halo_vrp.online.policies import RobotView
+from halo_vrp.solution import route_length
+
+_UNITS = 1e6  # integer distance units per side of the problem's bounding square
+
+
+def ortools_routes(
+    instance: Instance,
+    time_limit_s: float,
+    solution_limit: int | None = None,
+    span_coefficient: int = 100,
+    fixed: dict[int, np.ndarray] | None = None,
+    free_unused: bool = True,
+    initial: list[np.ndarray] | None = None,
+) -> list[np.ndarray] | None:
+    """Min-max routes of ``instance`` from OR-Tools' routing solver, or ``None`` if none found.
+
+    Parameters
+    ----------
+    instance
+        Robot ``i`` starts at ``instance.robot_starts[i]`` and ends at
+        ``instance.robot_depots[i]``.
+    time_limit_s
+        Wall-time limit of the search.
+    solution_limit
+        Stop after this many solutions (the first one counts); with a generous time limit the
+        result then does not depend on wall time.
+    span_coefficient
+        Weight of the global span (longest route) against the sum of arc costs.
+    fixed
+        ``{robot: task indices}``: routes the search must keep as they are (they still count in
+        the span).
+    free_unused
+        Whether a robot with no task costs nothing (offline: it stays home) rather than its
+        way from its start to its depot (online: it still has to get home).
+    initial
+        Routes (every task in one, ``fixed`` ones as given) to start the local search from
+        instead of the cheapest-arc construction; ignored if OR-Tools rejects them.
+
+    Returns
+    -------
+    list of numpy.ndarray or None
+        ``routes[i]``: robot ``i``'s task indices in visiting order.
+    """
+    n, m = instance.num_tasks, instance.num_robots
+    if n == 0:
+        return [np.zeros(0, np.int64) for _ in range(m)]
+    # nodes: tasks, then every robot's start, then every robot's end
+    points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
+    dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    arcs = np.rint(dist * (_UNITS / instance.scale)).astype(np.int64)
+    starts = [n + i for i in range(m)]
+    ends = [n + m + i for i in range(m)]
+    if free_unused:
+        for i in range(m):
+            arcs[starts[i], ends[i]] = 0
+
+    manager = pywrapcp.RoutingIndexManager(len(points), m, starts, ends)
+    model = pywrapcp.RoutingModel(manager)
+    arc_list = arcs.tolist()
+
+    def distance(from_index: int, to_index: int) -> int:
+        return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
+
+    transit = model.RegisterTransitCallback(distance)
+    model.SetArcCostEvaluatorOfAllVehicles(transit)
+    horizon = int(arcs.max()) * (n + 2) + 1  # no route can be longer
+    model.AddDimension(transit, 0, horizon, True, "distance")
+    model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(span_coefficient)
+    for i, route in (fixed or {}).items():
+        chain = [model.Start(i), *(manager.NodeToIndex(int(t)) for t in route), model.End(i)]
+        for a, b in zip(chain, chain[1:], strict=False):
+            model.solver().Add(model.NextVar(a) == b)
+
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = (
+        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    )
+    params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
+    if solution_limit is not None:
+        params.solution_limit = int(solution_limit)
+    assignment = None
+    if initial is not None:
+        model.CloseModelWithParameters(params)
+        indices = [[manager.NodeToIndex(int(t)) for t in r] for r in initial]
+        start = model.ReadAssignmentFromRoutes(indices, True)
+        if start is not None:
+            assignment = model.SolveFromAssignmentWithParameters(start, params)
+    if assignment is None:
+        assignment = model.SolveWithParameters(params)
+    if assignment is None:
+        return None
+    routes = []
+    for i in range(m):
+        route, index = [], assignment.Value(model.NextVar(model.Start(i)))
+        while not model.IsEnd(index):
+            route.append(manager.IndexToNode(index))
+            index = assignment.Value(model.NextVar(index))
+        routes.append(np.array(route, np.int64))
+    return routes
+
+
+@dataclass
+class OrtoolsRH:
+    """OR-Tools receding horizon: one central min-max solve per replanning step.
+
+    The robots are the ego robot and its neighbours (in a central world: every alive robot),
+    starting at their current positions and ending at their depots; the tasks are all those in
+    the view (every active task). A robot with no task still counts its way home. The solve is
+    cached, so all robots replanning at one step share it; each gets its own route.
+
+    The simulator replans a robot only when its outstanding tasks changed since its last plan,
+    so a robot that alone completed tasks in the last step keeps its plan. The policy predicts
+    those robots (from the task set each was last planned for, and how much of that plan it has
+    since done) and keeps their remaining routes fixed in the solve, where they still count in
+    the span; otherwise the solve could hand their tasks to no one. :attr:`mispredictions`
+    counts steps where the prediction missed (0 with :class:`halo_vrp.online.world.World`).
+
+    Parameters
+    ----------
+    time_limit_s
+        OR-Tools' wall-time limit per solve.
+    solution_limit
+        Optional cap on the solutions OR-Tools' search visits; with it (and a time limit that is
+        not reached) runs are reproducible whatever the machine's speed.
+    span_coefficient
+        Global span cost coefficient (100, as in the offline baseline).
+    warm_start
+        Start each solve's local search from the robots' current plans (tasks no one plans
+        inserted where they lengthen the longest route least) instead of from OR-Tools'
+        cheapest-arc construction, so the search carries on across replans. On by default
+        (``ortools-rh``): re-solving from scratch in 0.2 s leaves most robots unused and
+        measured a mean makespan of 8.88 at (10, 100) against 1.47 warm.
+
+    Attributes
+    ----------
+    solves
+        OR-Tools solves made (cache misses).
+    fallbacks
+        Solves where OR-Tools found nothing in time and the sweep baseline planned instead.
+    mispredictions
+        Steps where the robots called differed from those the solve left free.
+    """
+
+    time_limit_s: float = 0.2
+    solution_limit: int | None = None
+    span_coefficient: int = 100
+    warm_start: bool = True
+    solves: int = field(default=0, init=False)
+    fallbacks: int = field(default=0, init=False)
+    mispredictions: int = field(default=0, init=False)
+    _key: tuple | None = field(default=None, init=False, repr=False)
+    _time: float = field(default=-np.inf, init=False, repr=False)
+    _plans: dict[int, np.ndarray] = field(default_factory=dict, init=False, repr=False)
+    _free: frozenset = field(default=frozenset(), init=False, repr=False)
+    _called: set = field(default_factory=set, init=False, repr=False)
+    # robot -> (task ids it was last planned for, the plan it was given)
+    _given: dict[int, tuple[frozenset, tuple]] = field(default_factory=dict, init=False, repr=False)
+    name: ClassVar[str] = "ortools-rh"
+    uses_neighbours: ClassVar[bool] = False
+    uses_silent: ClassVar[bool] = False
+    central: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        if not self.time_limit_s > 0:
+            raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
+        if self.solution_limit is not None and self.solution_limit < 1:
+            raise HaloError(f"solution limit must be at least 1, got {self.solution_limit}")
+
+    def plan(self, view: RobotView) -> np.ndarray:
+        ego = int(view.robot)
+        if len(view.task_ids) == 0:
+            return np.zeros(0, dtype=np.int64)
+        if view.time < self._time:  # a new mission (simulate runs two worlds in turn)
+            self._close_step()
+            self._given.clear()
+            self._key = None
+        self._time = float(view.time)
+        robots = np.concatenate([[ego], view.neighbour_ids]).astype(np.int64)
+        positions = np.concatenate([view.position[None], view.neighbour_positions])
+        depots = np.concatenate([view.depot[None], view.neighbour_depots])
+        current = [None, *view.neighbour_plans]
+        order = np.argsort(robots, kind="stable")
+        key = (
+            float(view.time),
+            view.task_ids.tobytes(),
+            robots[order].tobytes(),
+            positions[order].tobytes(),
+            depots[order].tobytes(),
+        )
+        if key != self._key:
+            self._close_step()
+            fixed = self._fixed(view.task_ids, robots, current)
+            plans = None
+            if self.warm_start:
+                mine = self._given.get(ego, (None, ()))[1]
+                plans = [np.asarray(mine, np.int64), *current[1:]]
+                plans = {int(r): plans[k] for k, r in enumerate(robots)}
+            self._plans = self._solve(
+                view.task_ids, view.task_positions, robots[order], positions[order],
+                depots[order], fixed, plans,
+            )  # fmt: skip
+            self._free = frozenset(int(r) for r in robots) - set(fixed)
+            self._key = key
+        self._called.add(ego)
+        plan = self._plans[ego].copy()
+        self._given[ego] = (frozenset(view.task_ids.tolist()), tuple(plan.tolist()))
+        return plan
+
+    def _close_step(self) -> None:
+        if self._key is not None and self._called != self._free:
+            self.mispredictions += 1
+        self._called = set()
+
+    def _fixed(self, task_ids, robots, current) -> dict[int, np.ndarray]:
+        """The robots, other than the ego, that the simulator will not replan this step."""
+        tasks = frozenset(task_ids.tolist())
+        fixed = {}
+        for r, cur in zip(robots[1:], current[1:], strict=True):
+            last = self._given.get(int(r))
+            if last is None:
+                continue
+            planned_for, given = last
+            cur = tuple(cur.tolist())
+            done = len(given) - len(cur)
+            if done < 0 or given[done:] != cur or not tasks.issuperset(cur):
+                continue
+            if planned_for - set(given[:done]) == tasks:
+                fixed[int(r)] = np.asarray(cur, dtype=np.int64)
+        return fixed
+
+    def _solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
+        # robot i at depot i: one depot row per robot makes ``i mod K`` the identity
+        inst = Instance(task_positions, depots, len(robots), starts=positions, name="ortools-rh")
+        local = {int(t): k for k, t in enumerate(task_ids)}
+        slot = {int(r): k for k, r in enumerate(robots)}
+        locks = {
+            slot[r]: np.array([local[int(t)] for t in route], np.int64)
+            for r, route in fixed.items()
+        }
+        initial = None
+        if plans is not None:
+            initial = [[local[int(t)] for t in plans[int(r)] if int(t) in local] for r in robots]
+            initial = _complete(inst, initial, keep=set(locks))
+        self.solves += 1
+        routes = ortools_routes(
+            inst, self.time_limit_s, self.solution_limit, self.span_coefficient, locks, False,
+            initial,
+        )  # fmt: skip
+        if routes is None:
+            routes = self._fallback(inst, locks)
+        return {int(r): task_ids[route] for r, route in zip(robots, routes, strict=True)}
+
+    def _fallback(self, inst: Instance, locks: dict[int, np.ndarray]) -> list[np.ndarray]:
+        """The sweep baseline over the robots left free and the tasks not in a fixed route."""
+        from halo_vrp.baselines import solve_sweep
+
+        self.fallbacks += 1
+        m = inst.num_robots
+        free = [i for i in range(m) if i not in locks]
+        taken = np.concatenate([np.zeros(0, np.int64), *locks.values()])
+        rest = np.setdiff1d(np.arange(inst.num_tasks), taken)
+        routes = [locks.get(i, np.zeros(0, np.int64)) for i in range(m)]
+        if len(rest):
+            sub = Instance(
+                inst.tasks[rest],
+                inst.robot_depots[free],
+                len(free),
+                starts=inst.robot_starts[free],
+                name="ortools-rh-fallback",
+            )
+            for i, route in zip(free, solve_sweep(sub).routes, strict=True):
+                routes[i] = rest[route]
+        return routes
+
+
+def _complete(inst: Instance, routes: list[list[int]], keep=()) -> list[np.ndarray]:
+    """``routes`` without repeated tasks, every missing task inserted where the longest route
+    grows least (ties: the least added length); routes in ``keep`` are left as they are."""
+    seen: set[int] = {t for i in keep for t in routes[i]}
+    routes = [
+        list(r) if i in keep else [t for t in r if not (t in seen or seen.add(t))]
+        for i, r in enumerate(routes)
+    ]
+    starts, ends, tasks = inst.robot_starts, inst.robot_depots, inst.tasks
+    lengths = np.array(
+        [route_length(starts[i], ends[i], tasks[r]) for i, r in enumerate(routes)], float
+    )
+    lengths[[len(r) == 0 for r in routes]] = 0.0
+    for t in range(inst.num_tasks):
+        if t in seen:
+            continue
+        best = None
+        for i, r in enumerate(routes):
+            if i in keep:
+                continue
+            path = np.concatenate([starts[i][None], tasks[r], ends[i][None]])
+            a, b = path[:-1], path[1:]
+            add = np.hypot(*(a - tasks[t]).T) + np.hypot(*(b - tasks[t]).T) - np.hypot(*(b - a).T)
+            if not r:  # an idle robot's way home is not yet in its length
+                add = add + np.hypot(*(ends[i] - starts[i]))
+            k = int(np.argmin(add))
+            new = lengths[i] + add[k]
+            peak = max(new, max((lengths[j] for j in range(len(routes)) if j != i), default=0.0))
+            if best is None or (peak, add[k]) < best[0]:
+                best = ((peak, add[k]), i, k)
+        _, i, k = best
+        routes[i].insert(k, t)
+        lengths[i] += best[0][1]
+        seen.add(t)
+    return [np.asarray(r, np.int64) for r in routes]
