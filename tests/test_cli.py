@@ -108,3 +108,28 @@ def test_default_solve_uses_shipped_model(tmp_path):
     assert data["method"] == "halo-greedy"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     assert (tmp_path / "default_n100_m10.png").exists()
+
+
+@pytest.mark.parametrize("policy", ["halo", "oracle"])
+def test_simulate_policies_and_gif(tmp_path, policy):
+    out, gif = tmp_path / "r.json", tmp_path / "run.gif"
+    args = ["simulate", "--robots", "3", "--tasks", "10", "--policy", policy, "--seed", "1"]
+    assert main([*args, "--json", str(out), "--gif", str(gif)]) == 0
+    data = json.loads(out.read_text())
+    assert data["tasks_completed"] == 10 and data["makespan"] >= data["completion_time"]
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def test_bench_online_smoke(tmp_path):
+    args = ["bench", "online", "--fleets", "2x6", "--seeds", "1", "--no-tau", "--no-faults"]
+    args += ["--policies", "halo,own-route", "--jobs", "1", "--output-dir", str(tmp_path)]
+    assert main(args) == 0
+    rows = (tmp_path / "online.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 3  # two policies, three hidden shares
+    assert "| 2 | 6 | 0 |" in (tmp_path / "online.md").read_text()
+
+
+@pytest.mark.parametrize("args", [["--fleets", "10by100"], ["--policies", "nope"]])
+def test_bench_online_bad_options(tmp_path, capsys, args):
+    assert main(["bench", "online", *args, "--output-dir", str(tmp_path)]) == 2
+    assert _error_line(capsys).startswith("halo: error:")

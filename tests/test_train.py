@@ -94,3 +94,98 @@ def test_robot_credit_pushes_tasks_off_long_robots():
     robot_credit_loss(task_logp, assign, lengths).backward()
     g = task_logp.grad[0, 0]
     assert g[0] > 0 and g[1] > 0 and g[2] < 0  # descent lowers log p of tasks on robot 0
+
+
+def test_curriculum_single_random_depots():
+    import numpy as np
+
+    cur = Curriculum(ramp_steps=100, single_random=0.4)
+    # the default (0) draws exactly the batches of the plain curriculum
+    a = sample_batch(np.random.default_rng(7), 32, 10, 3, Curriculum(ramp_steps=100), 60)
+    b = sample_batch(
+        np.random.default_rng(7), 32, 10, 3, Curriculum(ramp_steps=100, single_random=0.0), 60
+    )
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    one = sample_batch(np.random.default_rng(3), 4000, 5, 3, cur, 100)
+    two = sample_batch(np.random.default_rng(3), 4000, 5, 3, cur, 100)
+    assert all(np.array_equal(x, y) for x, y in zip(one, two, strict=True))  # deterministic
+    tasks, starts, ends = one
+    assert tasks.shape == (4000, 5, 2) and starts.shape == ends.shape == (4000, 3, 2)
+    assert (starts == ends).all() and starts.min() >= 0 and starts.max() <= 1
+    single = np.abs(starts - starts[:, :1]).max(axis=(1, 2)) == 0
+    centre = np.abs(starts[:, 0] - 0.5).max(axis=1) <= 0.005
+    assert 0.45 < single.mean() < 0.55  # final_multi = 0.5 still holds
+    random = single & ~centre
+    share = random.sum() / single.sum()
+    assert 0.36 < share < 0.44  # single_random = 0.4 of the single-depot instances
+    depots = starts[random, 0]
+    assert 0.45 < depots.mean() < 0.55  # uniform over the whole square
+    assert depots.min() < 0.01 and depots.max() > 0.99
+    # before the ramp ends the random depots spread like the multi-depot ones
+    _, early, _ = sample_batch(np.random.default_rng(3), 4000, 5, 3, cur, 0)
+    assert np.abs(early - 0.5).max() <= 0.005
+    # no curriculum: centre depots only, whatever single_random says
+    _, off, _ = sample_batch(
+        np.random.default_rng(3), 50, 5, 3, Curriculum(enabled=False, single_random=1.0), 9
+    )
+    assert (off == 0.5).all()
+
+
+def test_curriculum_fleet_sizes():
+    import numpy as np
+
+    cur = Curriculum(ramp_steps=10, fleet_sizes=(2, 5))
+    sizes = []
+    for step in range(200):
+        tasks, starts, ends = sample_batch(np.random.default_rng([0, step]), 3, 7, 4, cur, step)
+        again = sample_batch(np.random.default_rng([0, step]), 3, 7, 4, cur, step)
+        assert all(np.array_equal(x, y) for x, y in zip((tasks, starts, ends), again, strict=True))
+        assert tasks.shape == (3, 7, 2) and starts.shape == ends.shape
+        sizes.append(starts.shape[1])
+    assert set(sizes) == {2, 5} and 0.4 < np.mean(np.array(sizes) == 5) < 0.6
+    _, starts, _ = sample_batch(np.random.default_rng(0), 3, 7, 4, Curriculum(), 5)
+    assert starts.shape[1] == 4  # empty: num_robots
+
+
+def test_curriculum_options_validation():
+    for bad in (dict(single_random=-0.1), dict(single_random=1.5)):
+        with pytest.raises(HaloError, match="single_random"):
+            Curriculum(**bad)
+        with pytest.raises(HaloError, match="single_random"):
+            TrainConfig(**bad)
+    for bad in ((0,), (3, -1), (2.5,), (True,), 5, "ab"):
+        with pytest.raises(HaloError, match="fleet sizes"):
+            Curriculum(fleet_sizes=bad)
+        with pytest.raises(HaloError, match="fleet sizes"):
+            TrainConfig(robots_choices=bad)
+    cfg = TrainConfig(robots_choices=[5, 10], single_random=0.5)
+    assert cfg.robots_choices == (5, 10)  # a JSON list becomes a tuple
+    assert cfg.schedule.fleet_sizes == (5, 10) and cfg.schedule.single_random == 0.5
+    assert TrainConfig().schedule.fleet_sizes == () and TrainConfig().schedule.single_random == 0
+
+
+def test_quick_run_with_curriculum_options_resumes_exactly(tmp_path):
+    import json
+
+    cfg = TrainConfig.quick(single_random=0.5, robots_choices=(2, 3), steps=10)
+    full = train(cfg, tmp_path / "full")
+    train(cfg, tmp_path / "killed", stop_after=5)
+    resumed = train(cfg, tmp_path / "killed", resume=True)
+    a, b = load_model(full), load_model(resumed)
+    for va, vb in zip(a.state_dict().values(), b.state_dict().values(), strict=True):
+        assert torch.equal(va, vb)
+    assert _rows(tmp_path / "full" / "log.csv") == _rows(tmp_path / "killed" / "log.csv")
+    saved = json.loads((tmp_path / "full" / "config.json").read_text())
+    assert TrainConfig.from_dict(saved) == cfg
+
+
+def test_resume_checkpoint_from_before_the_curriculum_options(tmp_path):
+    cfg = TrainConfig.quick(steps=10)
+    train(cfg, tmp_path, stop_after=5)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    for key in ("single_random", "robots_choices"):
+        del state["config"][key]  # as written before these fields existed
+    torch.save(state, tmp_path / "checkpoint.pt")
+    train(cfg, tmp_path, resume=True)
+    with pytest.raises(HaloError, match="robots_choices"):
+        train(TrainConfig.quick(steps=10, robots_choices=(3,)), tmp_path, resume=True)

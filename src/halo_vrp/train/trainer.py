@@ -26,10 +26,12 @@ from halo_vrp.errors import HaloError
 from halo_vrp.model import HaloNet, ModelConfig, model_from_checkpoint, save_model
 from halo_vrp.policy import greedy_lengths, offline_log_probs, sample_assignments
 from halo_vrp.routing.base import route_allocation
-from halo_vrp.train.curriculum import Curriculum, sample_batch
+from halo_vrp.train.curriculum import Curriculum, check_fleet_sizes, sample_batch
 from halo_vrp.train.reinforce import BASELINES, reinforce_loss, robot_credit_loss
+from halo_vrp.train.views import sample_views
 
 CHECKPOINT_FORMAT = "halo_vrp.train"
+INSTANCES = ("offline", "local-views")
 CHECKPOINT_VERSION = 1
 LOG_FIELDS = (
     "step",
@@ -71,6 +73,17 @@ class TrainConfig:
     curriculum, ramp_steps
         Use the depot curriculum (else centre depot only), reaching its end after
         ``ramp_steps`` (0: half the run).
+    single_random
+        :attr:`Curriculum.single_random`: share of the single-depot instances whose depot
+        spreads over the square with the curriculum instead of staying at the centre (0: none).
+    instances
+        ``"offline"``: the depot curriculum's instances; ``"local-views"``: the online planner's
+        local views of :mod:`halo_vrp.train.views` (robots away from their depots; the
+        curriculum and ``num_tasks`` / ``num_robots`` then apply to validation only, and the
+        ``val_multi`` set holds fixed local views of 4 robots and 20 tasks).
+    robots_choices
+        :attr:`Curriculum.fleet_sizes`: each step draws its fleet size from these (empty: every
+        step has ``num_robots``). The validation sets keep ``num_robots``.
     val_size, val_every, ckpt_every
         Validation instances per set (centre depot and one depot per robot, fixed seeds),
         validation/log period and checkpoint period (a multiple of ``val_every``).
@@ -96,6 +109,9 @@ class TrainConfig:
     robot_credit: float = 0.0
     curriculum: bool = True
     ramp_steps: int = 0
+    single_random: float = 0.0
+    instances: str = "offline"
+    robots_choices: tuple[int, ...] = ()
     val_size: int = 64
     val_every: int = 100
     ckpt_every: int = 500
@@ -104,6 +120,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         _ = self.model_config  # validates the name and the overrides
+        object.__setattr__(self, "robots_choices", check_fleet_sizes(self.robots_choices))
         for name in ("steps", "batch_size", "samples", "num_tasks", "num_robots", "val_size"):
             if getattr(self, name) < 1:
                 raise HaloError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -117,6 +134,9 @@ class TrainConfig:
             raise HaloError("lr_final must lie in (0, 1] and robot_credit must be non-negative")
         if self.lr <= 0 or self.grad_clip < 0 or self.ramp_steps < 0 or self.threads < 1:
             raise HaloError("lr must be positive; grad_clip, ramp_steps >= 0; threads >= 1")
+        _ = self.schedule  # validates single_random
+        if self.instances not in INSTANCES:
+            raise HaloError(f"instances must be one of {INSTANCES}, got {self.instances!r}")
 
     @classmethod
     def quick(cls, **overrides) -> TrainConfig:
@@ -152,7 +172,12 @@ class TrainConfig:
     @property
     def schedule(self) -> Curriculum:
         ramp = self.ramp_steps or max(1, self.steps // 2)
-        return Curriculum(ramp_steps=ramp, enabled=self.curriculum)
+        return Curriculum(
+            ramp_steps=ramp,
+            enabled=self.curriculum,
+            single_random=self.single_random,
+            fleet_sizes=self.robots_choices,
+        )
 
 
 def _validation_sets(cfg: TrainConfig) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -162,6 +187,9 @@ def _validation_sets(cfg: TrainConfig) -> dict[str, tuple[np.ndarray, np.ndarray
     centre = np.full((v, m, 2), 0.5)
     tasks_multi = rng.random((v, n, 2))
     own = rng.random((v, m, 2))
+    if cfg.instances == "local-views":  # select on the instances being trained for
+        views = sample_views(rng, v, fleets=(4,), task_counts=(20,), robot_radii=(0.3,))
+        return {"val_centre": (tasks, centre, centre), "val_multi": views}
     return {"val_centre": (tasks, centre, centre), "val_multi": (tasks_multi, own, own)}
 
 
@@ -174,11 +202,14 @@ def _router(cfg: TrainConfig):
 def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[float, float]:
     """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss)."""
     rng = np.random.default_rng([cfg.seed, step])
-    tasks, starts, ends = sample_batch(
-        rng, cfg.batch_size, cfg.num_tasks, cfg.num_robots, cfg.schedule, step
-    )
+    if cfg.instances == "local-views":
+        tasks, starts, ends = sample_views(rng, cfg.batch_size)
+    else:
+        tasks, starts, ends = sample_batch(
+            rng, cfg.batch_size, cfg.num_tasks, cfg.num_robots, cfg.schedule, step
+        )
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
-    b, k, n = cfg.batch_size, cfg.samples, cfg.num_tasks
+    b, k, n = cfg.batch_size, cfg.samples, tasks.shape[1]
     logp = offline_log_probs(model, tasks, starts, ends)  # (B, N, M)
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
@@ -243,8 +274,10 @@ def _load_state(path: Path, cfg: TrainConfig) -> dict:
         raise HaloError(f"{path} is not a halo_vrp training checkpoint")
     if data.get("version") != CHECKPOINT_VERSION:
         raise HaloError(f"{path} has training checkpoint version {data.get('version')}")
-    if data["config"] != asdict(cfg):
-        diff = sorted(k for k in data["config"] if data["config"][k] != asdict(cfg).get(k))
+    # fields added later default in checkpoints written before them
+    saved = {**asdict(TrainConfig()), **data["config"]}
+    if saved != asdict(cfg):
+        diff = sorted(k for k in saved if saved[k] != asdict(cfg).get(k))
         raise HaloError(f"cannot resume {path}: its configuration differs in {diff}")
     return data
 

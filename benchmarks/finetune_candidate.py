@@ -1,0 +1,70 @@
+"""Fine-tune the shipped default weights with the random-single-depot / mixed-fleet curriculum.
+
+    python benchmarks/finetune_candidate.py runs/cand_a --lr 3e-4 --steps 4000
+    python benchmarks/finetune_candidate.py runs/cand_b --lr 1e-3 --steps 4000
+
+Starts from ``--init`` (default: the shipped ``default`` weights) by writing a step-0 training
+checkpoint (those weights, a fresh Adam state) into OUT and resuming it with
+:func:`halo_vrp.train.train`, so the run is the ordinary training loop (deterministic for a
+thread count, resumable: rerun the same line after a kill). The curriculum is complete from the
+first step (``ramp_steps=1``): half the instances give every robot its own uniform depot, the
+other half have one depot, ``--single-random`` of them uniform in the square and the rest at the
+centre; every step draws its fleet size from ``--robots``. The candidate is OUT/best.pt (best
+mean greedy makespan on the two fixed validation sets, centre and per-robot depots, m=10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+
+from halo_vrp.model import load_default_model, load_model
+from halo_vrp.train import TrainConfig, train
+from halo_vrp.train.trainer import _save_state
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--init", type=Path, default=None, help="weights to start from")
+    ap.add_argument("--steps", type=int, default=4000)
+    ap.add_argument("--lr", type=float, default=3e-4)
+    ap.add_argument("--lr-final", type=float, default=0.1)
+    ap.add_argument("--single-random", type=float, default=0.5)
+    ap.add_argument("--robots", type=int, nargs="+", default=[5, 10])
+    ap.add_argument("--robot-credit", type=float, default=0.0)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    cfg = TrainConfig(
+        model="default",
+        steps=args.steps,
+        batch_size=16,
+        samples=8,
+        baseline="instance",
+        lr=args.lr,
+        lr_final=args.lr_final,
+        val_every=100,
+        ckpt_every=500,
+        threads=args.threads,
+        ramp_steps=1,
+        single_random=args.single_random,
+        robots_choices=tuple(args.robots),
+        robot_credit=args.robot_credit,
+    )
+    ckpt = args.out / "checkpoint.pt"
+    if not ckpt.is_file():
+        model = load_model(args.init) if args.init else load_default_model()
+        if model.config != cfg.model_config:
+            raise SystemExit(f"{args.init or 'default'} is not a {cfg.model} network")
+        args.out.mkdir(parents=True, exist_ok=True)
+        optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        _save_state(ckpt, cfg, model, optimizer, 0, float("inf"), 0.0)
+    t0 = time.perf_counter()
+    print(train(cfg, args.out, resume=True), f"{time.perf_counter() - t0:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
