@@ -1,6 +1,6 @@
 """Fine-tune the shipped default weights on the online planner's local views.
 
-    python benchmarks/train_online.py runs/online [--steps 3000] [--lr 3e-4]
+    python benchmarks/train_online.py runs/online [--steps 12000] [--lr 3e-4]
 
 Starts from the shipped ``default`` weights (a step-0 checkpoint with a fresh Adam state in
 OUT, then the ordinary resumable training loop: rerun the same line after a kill) and trains on
@@ -24,7 +24,7 @@ from halo_vrp.train.trainer import _save_state
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
-    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--steps", type=int, default=12000)
     ap.add_argument("--lr", type=float, default=3e-4)
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()

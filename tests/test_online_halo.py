@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -38,17 +40,23 @@ def test_share_splits_with_neighbours():
     assert 0 < len(mine) < len(view.task_ids)  # the neighbour is predicted to take a share
 
 
-def test_silent_robot_gets_only_tasks_it_can_see():
-    # a silent robot far from every task cannot be given any: the ego keeps them all
+def test_silent_robot_nearer_to_a_task_takes_it():
+    tasks = np.array([[0.45, 0.5], [0.7, 0.5], [0.1, 0.9]])
     view = _view(
-        task_positions=np.random.default_rng(1).random((12, 2)) * 0.2,
-        silent_positions=np.array([[0.95, 0.95]]),
-        silent_depots=np.array([[0.95, 0.95]]),
+        task_ids=np.array([4, 5, 6]),
+        task_positions=tasks,
+        silent_positions=np.array([[0.72, 0.5]]),
+        silent_depots=np.array([[0.9, 0.9]]),
     )
-    assert len(HaloOnline(silent=True).share(view)) == 12
+    # task 5 is nearer to the silent robot, which sees it: the ego leaves it
+    assert set(HaloOnline().plan(view)) == {4, 6}
+    # out of its sight (r = 0.01) the ego cannot count on it
+    assert set(HaloOnline().plan(replace(view, obs_radius=0.01))) == {4, 5, 6}
+    # without silent nodes the ego takes everything
+    assert set(HaloOnline(silent=False).plan(view)) == {4, 5, 6}
 
 
-@pytest.mark.parametrize("name", ["halo", "halo-silent"])
+@pytest.mark.parametrize("name", ["halo", "halo-radio"])
 @pytest.mark.parametrize("hidden", [0.0, 0.5])
 def test_halo_online_completes_every_task(name, hidden):
     cfg = SimConfig(5, 30, hidden=hidden, comm_radius=0.3, seed=3)

@@ -186,7 +186,7 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     print(f"wrote {args.json}")
 
 
-SIM_POLICIES = ("halo", "halo-silent", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+SIM_POLICIES = ("halo", "halo-radio", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
 
 
 def _cmd_bench_online(args: argparse.Namespace) -> None:
@@ -242,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
     p.add_argument("--samples", type=_positive_int, default=1, help="halo: best of K samples")
-    p.add_argument("--model", default="default", help="halo: default, paper or a .pt path")
+    p.add_argument("--model", default="default", help="halo: default, paper, online or a .pt")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output-dir", required=True)
     p.add_argument("--sol", action="store_true", help="also write VRPLIB .sol files")

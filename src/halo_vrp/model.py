@@ -467,7 +467,7 @@ def load_model(path: str | Path) -> HaloNet:
 
 
 def load_default_model(name: str = "default") -> HaloNet:
-    """The shipped weights ``halo_vrp/weights/{name}.pt`` (``default`` or ``paper``)."""
+    """The shipped weights ``halo_vrp/weights/{name}.pt`` (``default``, ``paper`` or ``online``)."""
     ref = resources.files("halo_vrp") / "weights" / f"{name}.pt"
     with resources.as_file(ref) as path:
         if not path.is_file():

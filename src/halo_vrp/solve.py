@@ -63,7 +63,7 @@ def halo_model(name_or_path: str):
     """Load HALO weights once per process: ``runtime_s`` excludes model loading (SPEC 2)."""
     from halo_vrp.model import load_default_model, load_model
 
-    if name_or_path in ("default", "paper"):
+    if name_or_path in ("default", "paper", "online"):
         return load_default_model(name_or_path)
     return load_model(name_or_path)
 

@@ -29,9 +29,13 @@ from halo_vrp.errors import HaloError
 
 FLEETS = ((10, 100), (10, 500), (10, 1000), (50, 1000), (100, 1000))
 HIDDEN = (0.0, 0.25, 0.5)
-POLICIES = ("halo", "halo-silent", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+POLICIES = ("halo", "halo-radio", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
 TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
+# The central OR-Tools receding horizon re-solves at every completion with a 0.2 s limit: about
+# 30 s per (10, 100) run, and at 500 tasks and more its first solution does not come in time.
+# It runs on the fleets up to this many tasks and not in the fault table.
+ORTOOLS_MAX_TASKS = 100
 MEASURES = (
     "completion_time",
     "makespan",
@@ -67,7 +71,7 @@ def plan_runs(
     hidden=HIDDEN,
     taus=TAUS,
     faults=tuple(FAULTS),
-    tau_policies=("halo", "halo-silent", "own-route", "cbba"),
+    tau_policies=("halo", "halo-radio", "own-route", "cbba"),
 ) -> list[Run]:
     """Every run of the three tables; the ``tau`` and fault tables use (10, 100), hidden 0."""
     runs = [
@@ -75,6 +79,7 @@ def plan_runs(
         for m, n in fleets
         for h in hidden
         for p in policies
+        if p != "ortools-rh" or n <= ORTOOLS_MAX_TASKS
         for s in range(seeds)
     ]
     runs += [
@@ -89,7 +94,7 @@ def plan_runs(
         for f in faults
         if f != "none"
         for p in policies
-        if p != "oracle"  # the oracle ignores faults
+        if p not in ("oracle", "ortools-rh")  # the oracle ignores faults; see ORTOOLS_MAX_TASKS
         for s in range(seeds)
     ]
     return runs

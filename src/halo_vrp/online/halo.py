@@ -1,28 +1,35 @@
-"""HALO online: each robot allocates what it knows among the robots it knows, on board.
+"""HALO online: each robot allocates what it knows among the robots around it, on board.
 
 The ego robot builds its local subgraph with the shared graph builder
-(:func:`halo_vrp.graph.build_graph`): its robot nodes are the ego robot, the radio neighbours it
-hears this step and, with ``silent=True``, the robots it sees within ``r`` but does not hear
-(their position is visible; their depot is the fleet's published home, their plan unknown).
-Its task nodes are the outstanding tasks it knows. The shipped network allocates every task to
-one of these robots; the ego robot routes its own share (position -> share -> depot) with the
-numba router and moves. Its neighbours run the same computation on (nearly) the same merged
-knowledge, so their predicted shares are what they will actually do.
+(:func:`halo_vrp.graph.build_graph`): its robot nodes are the ego robot and the radio
+neighbours it hears this step, its task nodes the outstanding tasks it knows (the neighbours
+know them too: knowledge is merged on contact, so every robot node gets every task edge). The
+network allocates every task to one of these robots; the ego robot routes its own share
+(position -> share -> depot) with the numba router and moves. Its neighbours run the same
+computation on (nearly) the same merged knowledge, so their predicted shares are what they do.
 
-Two rules make the decentralised split safe:
+Silent nodes (``silent=True``, the ``halo`` policy): a robot seen within ``r`` but not heard
+shows its position (its depot is the fleet's published home) but not its plan or knowledge.
+Measured, giving such robots a share through the network does not pay (their views differ from
+the ego's, so shares get lost or doubled; see ``benchmarks/results/online.md``). What does pay:
+the ego robot leaves a task out of its share when a silent robot is nearer to it and sees it.
+That rule is symmetric, so two robots that see each other agree on it without a message.
 
-- With no other robot in view the allocation is trivially "all mine": HALO reduces to
-  own-route, and the network is skipped (same result, no cost).
-- A task allocated to another robot is only left to it while the ego robot has work of its
-  own. A robot whose share is empty takes every known outstanding task (own-route), so a task
-  predicted for a robot that never learns of it cannot stall the mission; ``idle_help=False``
-  turns this off to measure it.
+Three more rules keep the decentralised split safe:
+
+- With no robot node but the ego one the allocation is "all mine": HALO reduces to own-route,
+  and the network is skipped (same result, no cost).
+- A robot whose share is empty takes every known outstanding task (own-route), so a task left
+  to a robot that never learns of it cannot stall the mission (``idle_help``).
+- The weights are the ``online`` ones: the default network fine-tuned on local views
+  (:mod:`halo_vrp.train.views`, ``benchmarks/train_online.py``), where robots stand away from
+  their depots.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cache
 from typing import ClassVar
 
@@ -49,9 +56,10 @@ class HaloOnline:
     Parameters
     ----------
     silent
-        Add the robots seen within ``r`` but not heard as silent robot nodes.
+        Defer to the robots seen within ``r`` but not heard (``halo``); ``False``: radio
+        neighbours only (``halo-radio``).
     weights
-        Shipped weights by name (``"default"``, ``"paper"``) or a checkpoint path.
+        Shipped weights by name (``"online"``, ``"default"``, ``"paper"``) or a checkpoint path.
     idle_help
         A robot with an empty share routes every known outstanding task.
     router
@@ -59,15 +67,15 @@ class HaloOnline:
         frequent and small).
     """
 
-    silent: bool = False
-    weights: str = "default"
+    silent: bool = True
+    weights: str = "online"
     idle_help: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
     uses_neighbours: ClassVar[bool] = True
 
     @property
     def name(self) -> str:
-        return "halo-silent" if self.silent else "halo"
+        return "halo" if self.silent else "halo-radio"
 
     @property
     def uses_silent(self) -> bool:
@@ -82,27 +90,26 @@ class HaloOnline:
             depot=np.array([0.5, 0.5]),
             task_ids=np.arange(3),
             task_positions=np.array([[0.1, 0.1], [0.9, 0.1], [0.5, 0.9]]),
-            silent_positions=np.array([[0.6, 0.5]]),
-            silent_depots=np.array([[0.6, 0.5]]),
-            obs_radius=1.0,
+            neighbour_ids=np.array([1]),
+            neighbour_positions=np.array([[0.52, 0.5]]),
+            neighbour_depots=np.array([[0.9, 0.9]]),
+            neighbour_plans=(np.zeros(0, np.int64),),
+            neighbour_links=np.zeros((1, 1), bool),
         )
-        HaloOnline(silent=True, weights=self.weights, router=self.router).plan(view)
+        self.plan(view)
 
-    def share(self, view: RobotView) -> np.ndarray:
-        """Indices into ``view.task_ids`` the network gives the ego robot, shape ``(j,)``."""
+    def network_share(self, view: RobotView) -> np.ndarray:
+        """Indices into ``view.task_ids`` the network gives the ego robot among its radio group."""
         k = len(view.task_ids)
-        robots = [view.position[None], view.neighbour_positions]
-        depots = [view.depot[None], view.neighbour_depots]
-        if self.silent:
-            robots.append(view.silent_positions)
-            depots.append(view.silent_depots)
-        robots, depots = np.concatenate(robots), np.concatenate(depots)
-        if len(robots) == 1 or k == 0:
+        if len(view.neighbour_ids) == 0 or k == 0:
             return np.arange(k)
         from halo_vrp.graph import build_graph
 
         model = _shipped_model(self.weights)
+        robots = np.concatenate([view.position[None], view.neighbour_positions])
+        depots = np.concatenate([view.depot[None], view.neighbour_depots])
         with torch.no_grad():
+            # infinite radii: inside the radio group every robot knows every task
             g = build_graph(
                 robots[None],
                 depots[None],
@@ -111,16 +118,19 @@ class HaloOnline:
                 r=math.inf,
                 k=model.config.knn,
             )
-            # The ego robot and the robots it hears know every task it knows (knowledge is
-            # merged on contact): their task-robot edges are complete. A silent robot is only
-            # known to see the tasks within r of it, so it may only be given those.
-            heard = 1 + len(view.neighbour_ids)
-            far = np.hypot(*(view.task_positions[None] - robots[heard:, None]).transpose(2, 0, 1))
-            edges = g.task_robot.clone()
-            edges[0, heard:] &= torch.as_tensor(far < view.obs_radius)
-            g = replace(g, task_robot=edges)
-            assign = model(g)[0].argmax(-1).numpy()  # (k,): robot index in the local view
+            assign = model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
         return np.flatnonzero(assign == 0)
+
+    def share(self, view: RobotView) -> np.ndarray:
+        """Indices into ``view.task_ids`` the ego robot takes, shape ``(j,)``, ascending."""
+        mine = self.network_share(view)
+        if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
+            return mine
+        pts = view.task_positions[mine]  # (j, 2)
+        own = np.hypot(*(pts - view.position).T)  # (j,)
+        other = np.hypot(*(pts[:, None] - view.silent_positions[None]).transpose(2, 0, 1))
+        defer = ((other < own[:, None]) & (other < view.obs_radius)).any(axis=1)
+        return mine[~defer]
 
     def plan(self, view: RobotView) -> np.ndarray:
         mine = self.share(view)
@@ -128,8 +138,10 @@ class HaloOnline:
             mine = np.arange(len(view.task_ids))
         if len(mine) == 0:
             return np.zeros(0, dtype=np.int64)
-        pts = view.task_positions[mine]
         order, _ = self.router.route(
-            view.position[None], view.depot[None], pts[None], np.array([len(mine)])
+            view.position[None],
+            view.depot[None],
+            view.task_positions[mine][None],
+            np.array([len(mine)]),
         )
         return view.task_ids[mine[order[0, : len(mine)]]]

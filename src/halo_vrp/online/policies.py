@@ -153,7 +153,8 @@ class Greedy:
 def get_policy(name: str) -> Policy:
     """The policy registered as ``name``.
 
-    ``"halo"``, ``"halo-silent"`` (HALO online with silent robot nodes), ``"own-route"``,
+    ``"halo"`` (HALO online with silent robot nodes), ``"halo-radio"`` (radio neighbours
+    only), ``"own-route"``,
     ``"greedy"``, ``"cbba"`` or ``"ortools-rh"`` (central receding horizon). The offline oracle
     is not a policy: see :func:`halo_vrp.online.oracle.oracle_result`.
     """
@@ -164,7 +165,7 @@ def get_policy(name: str) -> Policy:
 
     policies = {
         "halo": HaloOnline,
-        "halo-silent": lambda: HaloOnline(silent=True),
+        "halo-radio": lambda: HaloOnline(silent=False),
         "own-route": OwnRoute,
         "greedy": Greedy,
         "cbba": CBBA,
