@@ -19,37 +19,114 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numba as nb
 import numpy as np
 
 from halo_vrp.online.policies import RobotView
 
 
-def _insertion(path_pts: np.ndarray, tasks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cheapest insertion of every task into one path.
+@nb.njit(cache=True)
+def _best_edge(path, count, i, t, starts, ends, tasks):
+    """Cheapest insertion of task ``t`` into robot ``i``'s path: (extra length, edge index).
 
-    Parameters
-    ----------
-    path_pts
-        Shape ``(p + 2, 2)``: start, the bundle in order, end.
-    tasks
-        Shape ``(k, 2)``.
-
-    Returns
-    -------
-    length
-        Shape ``(k,)``: the path's length with each task inserted at its cheapest place.
-    where
-        Shape ``(k,)``, int: the bundle index it would take.
+    The path is ``start, tasks[path[:count]], end``; edge ``e`` joins node ``e`` and ``e + 1``
+    of it. Ties go to the first edge, as ``argmin`` would.
     """
-    a, b = path_pts[:-1], path_pts[1:]
-    base = np.hypot(*(b - a).T)
-    extra = (
-        np.hypot(*(tasks[:, None] - a[None]).transpose(2, 0, 1))
-        + np.hypot(*(tasks[:, None] - b[None]).transpose(2, 0, 1))
-        - base[None]
-    )
-    where = np.argmin(extra, axis=1)  # first cheapest edge: deterministic ties
-    return base.sum() + extra[np.arange(len(tasks)), where], where
+    best, where = np.inf, 0
+    ax, ay = starts[i, 0], starts[i, 1]
+    tx, ty = tasks[t, 0], tasks[t, 1]
+    for e in range(count + 1):
+        if e < count:
+            bx, by = tasks[path[e], 0], tasks[path[e], 1]
+        else:
+            bx, by = ends[i, 0], ends[i, 1]
+        extra = np.hypot(tx - ax, ty - ay) + np.hypot(bx - tx, by - ty) - np.hypot(bx - ax, by - ay)
+        if extra < best:
+            best, where = extra, e
+        ax, ay = bx, by
+    return best, where
+
+
+@nb.njit(cache=True)
+def _auction(starts, ends, tasks, links):
+    """The bundle auction of the module docstring; returns paths (R, k) and counts (R,).
+
+    Written by hand and compiled because it runs at every replan of every robot: bids are kept
+    per (robot, task) and, after an award, updated from the two new edges of the winner's path;
+    only the tasks whose cheapest edge was the one replaced are re-scanned. That makes an
+    auction O(R k^2) instead of O(R k^2 p) with p the bundle length.
+    """
+    r, k = starts.shape[0], tasks.shape[0]
+    paths = np.zeros((r, k), dtype=np.int64)
+    counts = np.zeros(r, dtype=np.int64)
+    length = np.zeros(r)
+    extra = np.empty((r, k))
+    where = np.zeros((r, k), dtype=np.int64)
+    for i in range(r):
+        length[i] = np.hypot(ends[i, 0] - starts[i, 0], ends[i, 1] - starts[i, 1])
+        for t in range(k):
+            extra[i, t], where[i, t] = _best_edge(paths[i], 0, i, t, starts, ends, tasks)
+    left = np.ones(k, dtype=np.bool_)
+    n_left = k
+    best_task = np.zeros(r, dtype=np.int64)
+    best = np.empty(r)
+    winner = np.zeros(r, dtype=np.bool_)
+    while n_left > 0:
+        for i in range(r):
+            best[i], best_task[i] = np.inf, 0
+            for t in range(k):
+                if left[t] and length[i] + extra[i, t] < best[i]:
+                    best[i], best_task[i] = length[i] + extra[i, t], t
+        for i in range(r):
+            winner[i] = np.isfinite(best[i])
+            for u in range(r):
+                if u != i and links[i, u]:
+                    if best[u] < best[i] or (best[u] == best[i] and u < i):
+                        winner[i] = False
+                        break
+        for i in range(r):
+            if not winner[i]:
+                continue
+            j = best_task[i]
+            if not left[j]:
+                continue  # two unlinked winners on one task: the lower robot keeps it
+            left[j] = False
+            n_left -= 1
+            w, c = where[i, j], counts[i]
+            length[i] += extra[i, j]
+            for e in range(c, w, -1):
+                paths[i, e] = paths[i, e - 1]
+            paths[i, w] = j
+            counts[i] = c + 1
+            for t in range(k):
+                if not left[t]:
+                    continue
+                if where[i, t] == w:  # its cheapest edge is gone: scan them all
+                    extra[i, t], where[i, t] = _best_edge(
+                        paths[i], counts[i], i, t, starts, ends, tasks
+                    )
+                    continue
+                if where[i, t] > w:
+                    where[i, t] += 1
+                # the two new edges, w: a -> j and w + 1: j -> b
+                if w == 0:
+                    ax, ay = starts[i, 0], starts[i, 1]
+                else:
+                    ax, ay = tasks[paths[i, w - 1], 0], tasks[paths[i, w - 1], 1]
+                if w + 1 < counts[i]:
+                    bx, by = tasks[paths[i, w + 1], 0], tasks[paths[i, w + 1], 1]
+                else:
+                    bx, by = ends[i, 0], ends[i, 1]
+                jx, jy = tasks[j, 0], tasks[j, 1]
+                tx, ty = tasks[t, 0], tasks[t, 1]
+                dj = np.hypot(tx - jx, ty - jy)
+                c1 = np.hypot(tx - ax, ty - ay) + dj - np.hypot(jx - ax, jy - ay)
+                c2 = dj + np.hypot(bx - tx, by - ty) - np.hypot(bx - jx, by - jy)
+                if c1 < extra[i, t] or (c1 == extra[i, t] and w < where[i, t]):
+                    extra[i, t], where[i, t] = c1, w
+                if c2 < extra[i, t] or (c2 == extra[i, t] and w + 1 < where[i, t]):
+                    extra[i, t], where[i, t] = c2, w + 1
+    return paths, counts
 
 
 def auction(
@@ -71,33 +148,12 @@ def auction(
     paths
         ``paths[r]``: robot ``r``'s tasks (indices into ``tasks``) in visiting order.
     """
-    r, k = len(starts), len(tasks)
-    paths: list[list[int]] = [[] for _ in range(r)]
-    bid = np.empty((r, k))
-    where = np.empty((r, k), dtype=np.int64)
-    for i in range(r):
-        bid[i], where[i] = _insertion(np.stack([starts[i], ends[i]]), tasks)
-    links = np.asarray(links, dtype=bool) | np.eye(r, dtype=bool)
-    left = np.ones(k, dtype=bool)
-    while left.any():
-        masked = np.where(left[None], bid, np.inf)
-        best_task = np.argmin(masked, axis=1)  # lowest task on ties
-        best = masked[np.arange(r), best_task]
-        # (bid, robot) lexicographic: robot i wins if no linked robot has a better key
-        better = (best[None] < best[:, None]) | (
-            (best[None] == best[:, None]) & (np.arange(r)[None] < np.arange(r)[:, None])
-        )
-        winners = np.flatnonzero(~(better & links).any(axis=1) & np.isfinite(best))
-        for i in winners:
-            j = int(best_task[i])
-            if not left[j]:
-                continue  # two unlinked winners on one task: the lower robot keeps it
-            left[j] = False
-            paths[i].insert(int(where[i, j]), j)
-        for i in winners:
-            pts = np.concatenate([starts[i][None], tasks[paths[i]], ends[i][None]])
-            bid[i], where[i] = _insertion(pts, tasks)
-    return paths
+    starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 2)
+    ends = np.ascontiguousarray(ends, dtype=np.float64).reshape(-1, 2)
+    tasks = np.ascontiguousarray(tasks, dtype=np.float64).reshape(-1, 2)
+    links = np.ascontiguousarray(links, dtype=np.bool_)
+    paths, counts = _auction(starts, ends, tasks, links)
+    return [paths[i, : counts[i]].tolist() for i in range(len(starts))]
 
 
 @dataclass(frozen=True)
