@@ -1,5 +1,6 @@
 import csv
 
+import numpy as np
 import pytest
 import torch
 
@@ -189,3 +190,27 @@ def test_resume_checkpoint_from_before_the_curriculum_options(tmp_path):
     train(cfg, tmp_path, resume=True)
     with pytest.raises(HaloError, match="robots_choices"):
         train(TrainConfig.quick(steps=10, robots_choices=(3,)), tmp_path, resume=True)
+
+
+def test_local_views_shapes_and_geometry():
+    from halo_vrp.train.views import sample_views
+
+    a = sample_views(np.random.default_rng(3), 32, robot_radii=(0.3,))
+    b = sample_views(np.random.default_rng(3), 32, robot_radii=(0.3,))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))  # same seed, same views
+    tasks, starts, ends = a
+    assert tasks.shape[0] == starts.shape[0] == ends.shape[0] == 32
+    assert starts.shape == ends.shape and tasks.shape[2] == 2
+    for x in a:
+        assert x.min() >= 0 and x.max() <= 1
+    # robots within 0.3 of the first robot, tasks within 0.45 of it (clipping only moves inward)
+    assert np.hypot(*(starts - starts[:, :1]).transpose(2, 0, 1)).max() <= 0.3 + 1e-12
+    assert np.hypot(*(tasks - starts[:, :1]).transpose(2, 0, 1)).max() <= 0.45 + 1e-12
+
+
+def test_quick_run_on_local_views(tmp_path):
+    cfg = TrainConfig.quick(instances="local-views", steps=4)
+    train(cfg, tmp_path, progress=False)
+    assert (tmp_path / "best.pt").is_file()
+    with pytest.raises(HaloError):
+        TrainConfig.quick(instances="nope")
