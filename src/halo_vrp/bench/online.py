@@ -155,13 +155,25 @@ def bench_online(
     start = time.perf_counter()
     from tqdm import tqdm
 
-    with mp.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool:
+    # rows are appended to online.partial.csv as they come, so a killed bench keeps its runs
+    partial = out / "online.partial.csv"
+    with (
+        mp.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool,
+        partial.open("w", newline="") as log,
+    ):
+        writer = None
         bar = tqdm(total=len(runs), desc="bench online", unit="run", disable=not progress)
         for row in pool.imap_unordered(run_one, order):
             rows.append(row)
+            if writer is None:
+                writer = csv.DictWriter(log, fieldnames=list(row))
+                writer.writeheader()
+            writer.writerow(row)
+            log.flush()
             bar.update()
             bar.set_postfix_str(f"{row['policy']} {row['robots']}x{row['tasks']}")
         bar.close()
+    partial.unlink()
     wall = time.perf_counter() - start
     rows.sort(
         key=lambda r: tuple(
