@@ -20,6 +20,7 @@ import multiprocessing as mp
 import os
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -127,6 +128,26 @@ def run_one(run: Run) -> dict:
     return row
 
 
+@contextmanager
+def _worker_env(**values: str):
+    """Set environment variables while worker processes are spawned, then restore them.
+
+    One numba/torch thread per worker: the timings are per robot, and the workers share the
+    cores. The parent's own environment must not change: numba refuses a new thread count
+    once its threads run.
+    """
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _init_worker() -> None:
     import torch
 
@@ -147,8 +168,6 @@ def bench_online(
     out.mkdir(parents=True, exist_ok=True)
     runs = plan_runs(seeds, **plan)
     jobs = jobs or min(os.cpu_count() or 1, 2)
-    # one numba/torch thread per worker: the timings are per robot, and workers share the cores
-    os.environ["NUMBA_NUM_THREADS"] = "1"
     # the biggest runs first, so the pool's tail is short
     order = sorted(runs, key=lambda r: -r.robots * r.tasks)
     rows: list[dict] = []
@@ -157,10 +176,9 @@ def bench_online(
 
     # rows are appended to online.partial.csv as they come, so a killed bench keeps its runs
     partial = out / "online.partial.csv"
-    with (
-        mp.get_context("spawn").Pool(jobs, initializer=_init_worker) as pool,
-        partial.open("w", newline="") as log,
-    ):
+    with _worker_env(NUMBA_NUM_THREADS="1"):
+        pool = mp.get_context("spawn").Pool(jobs, initializer=_init_worker)
+    with pool, partial.open("w", newline="") as log:
         writer = None
         bar = tqdm(total=len(runs), desc="bench online", unit="run", disable=not progress)
         for row in pool.imap_unordered(run_one, order):
