@@ -19,6 +19,41 @@ from halo_vrp.solution import Solution
 _UNITS = 1e6  # integer distance units per side of the instance's bounding square
 
 
+def minmax_model(
+    instance: Instance, span_coefficient: int = 100, free_unused: bool = True
+) -> tuple[pywrapcp.RoutingIndexManager, pywrapcp.RoutingModel]:
+    """OR-Tools' min-max routing model of ``instance`` (at least one task).
+
+    Nodes are the tasks, then every robot's start, then every robot's end; arc costs are the
+    distances in integer units, and the distance dimension's global span cost
+    (``span_coefficient``) makes the longest route dominate. ``free_unused``: leaving a start for
+    its end directly costs 0, so an unused robot's route has length 0.
+    """
+    n, m = instance.num_tasks, instance.num_robots
+    points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
+    dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    arcs = np.rint(dist * (_UNITS / instance.scale)).astype(np.int64)
+    starts = [n + i for i in range(m)]
+    ends = [n + m + i for i in range(m)]
+    if free_unused:
+        for i in range(m):
+            arcs[starts[i], ends[i]] = 0
+
+    manager = pywrapcp.RoutingIndexManager(len(points), m, starts, ends)
+    model = pywrapcp.RoutingModel(manager)
+    arc_list = arcs.tolist()
+
+    def distance(from_index: int, to_index: int) -> int:
+        return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
+
+    transit = model.RegisterTransitCallback(distance)
+    model.SetArcCostEvaluatorOfAllVehicles(transit)
+    horizon = int(arcs.max()) * (n + 2) + 1  # no route can be longer
+    model.AddDimension(transit, 0, horizon, True, "distance")
+    model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(span_coefficient)
+    return manager, model
+
+
 def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> Solution:
     """Solve with OR-Tools: cheapest-arc first solution, then guided local search.
 
@@ -41,28 +76,7 @@ def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0)
     if n == 0:
         routes = [np.zeros(0, np.int64) for _ in range(m)]
         return Solution(instance, routes, method="ortools", runtime_s=0.0, seed=seed)
-    # nodes: tasks, then every robot's start, then every robot's end
-    points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
-    dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
-    arcs = np.rint(dist * (_UNITS / instance.scale)).astype(np.int64)
-    starts = [n + i for i in range(m)]
-    ends = [n + m + i for i in range(m)]
-    # leaving a start for the end directly is an unused robot, whose route has length 0
-    for i in range(m):
-        arcs[starts[i], ends[i]] = 0
-
-    manager = pywrapcp.RoutingIndexManager(len(points), m, starts, ends)
-    model = pywrapcp.RoutingModel(manager)
-    arc_list = arcs.tolist()
-
-    def distance(from_index: int, to_index: int) -> int:
-        return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
-
-    transit = model.RegisterTransitCallback(distance)
-    model.SetArcCostEvaluatorOfAllVehicles(transit)
-    horizon = int(arcs.max()) * (n + 2) + 1  # no route can be longer
-    model.AddDimension(transit, 0, horizon, True, "distance")
-    model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(100)
+    manager, model = minmax_model(instance)
 
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC

@@ -26,12 +26,11 @@ from typing import ClassVar
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
+from halo_vrp.baselines.ortools_minmax import minmax_model
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online.policies import RobotView
 from halo_vrp.solution import route_length
-
-_UNITS = 1e6  # integer distance units per side of the problem's bounding square
 
 
 def ortools_routes(
@@ -75,28 +74,7 @@ def ortools_routes(
     n, m = instance.num_tasks, instance.num_robots
     if n == 0:
         return [np.zeros(0, np.int64) for _ in range(m)]
-    # nodes: tasks, then every robot's start, then every robot's end
-    points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
-    dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
-    arcs = np.rint(dist * (_UNITS / instance.scale)).astype(np.int64)
-    starts = [n + i for i in range(m)]
-    ends = [n + m + i for i in range(m)]
-    if free_unused:
-        for i in range(m):
-            arcs[starts[i], ends[i]] = 0
-
-    manager = pywrapcp.RoutingIndexManager(len(points), m, starts, ends)
-    model = pywrapcp.RoutingModel(manager)
-    arc_list = arcs.tolist()
-
-    def distance(from_index: int, to_index: int) -> int:
-        return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
-
-    transit = model.RegisterTransitCallback(distance)
-    model.SetArcCostEvaluatorOfAllVehicles(transit)
-    horizon = int(arcs.max()) * (n + 2) + 1  # no route can be longer
-    model.AddDimension(transit, 0, horizon, True, "distance")
-    model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(span_coefficient)
+    manager, model = minmax_model(instance, span_coefficient, free_unused)
     for i, route in (fixed or {}).items():
         chain = [model.Start(i), *(manager.NodeToIndex(int(t)) for t in route), model.End(i)]
         for a, b in zip(chain, chain[1:], strict=False):
