@@ -22,9 +22,9 @@ def _view(**kw) -> RobotView:
     return RobotView(**base)
 
 
-def test_alone_halo_is_own_route():
+def test_alone_halo_local_is_own_route():
     view = _view()
-    assert np.array_equal(HaloOnline().plan(view), OwnRoute().plan(view))
+    assert np.array_equal(HaloOnline(prior=None).plan(view), OwnRoute().plan(view))
 
 
 def test_share_splits_with_neighbours():
@@ -35,7 +35,7 @@ def test_share_splits_with_neighbours():
         neighbour_plans=(np.zeros(0, np.int64),),
         neighbour_links=np.zeros((1, 1), bool),
     )
-    mine = HaloOnline(idle_help=False).plan(view)
+    mine = HaloOnline(prior=None, idle_help=False).plan(view)
     assert len(np.unique(mine)) == len(mine) and set(mine) <= set(view.task_ids)
     assert 0 < len(mine) < len(view.task_ids)  # the neighbour is predicted to take a share
 
@@ -49,20 +49,84 @@ def test_silent_robot_nearer_to_a_task_takes_it():
         silent_depots=np.array([[0.9, 0.9]]),
     )
     # task 5 is nearer to the silent robot, which sees it: the ego leaves it
-    assert set(HaloOnline().plan(view)) == {4, 6}
+    local = HaloOnline(prior=None)
+    assert set(local.plan(view)) == {4, 6}
     # out of its sight (r = 0.01) the ego cannot count on it
-    assert set(HaloOnline().plan(replace(view, obs_radius=0.01))) == {4, 5, 6}
+    assert set(local.plan(replace(view, obs_radius=0.01))) == {4, 5, 6}
     # without silent nodes the ego takes everything
-    assert set(HaloOnline(silent=False).plan(view)) == {4, 5, 6}
+    assert set(HaloOnline(prior=None, silent=False).plan(view)) == {4, 5, 6}
 
 
-@pytest.mark.parametrize("name", ["halo", "halo-radio"])
+@pytest.mark.parametrize("name", ["halo", "roster", "halo-local", "halo-radio"])
 @pytest.mark.parametrize("hidden", [0.0, 0.5])
 def test_halo_online_completes_every_task(name, hidden):
     cfg = SimConfig(5, 30, hidden=hidden, comm_radius=0.3, seed=3)
     r = simulate(cfg, get_policy(name))
     assert r.complete and r.tasks_completed == 30
     assert r.makespan >= r.completion_time > 0
+
+
+@pytest.mark.parametrize("name", ["halo", "roster"])
+def test_roster_prior_finds_a_crashed_owners_tasks(name):
+    # 2 of 5 robots crash at t = 0.05: their parts of the square are left to the others,
+    # who take them over once the owners are overdue
+    cfg = SimConfig(5, 30, crash_fraction=0.4, crash_time=0.05, seed=5)
+    r = simulate(cfg, get_policy(name))
+    assert r.complete and r.tasks_completed == 30
+
+
+def _roster_view(time: float, robot: int = 0) -> RobotView:
+    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75]])
+    return _view(
+        time=time,
+        robot=robot,
+        position=roster[robot],
+        depot=roster[robot],
+        task_ids=np.arange(4),
+        task_positions=tasks,
+        roster=roster,
+        num_tasks=4,
+    )
+
+
+def test_roster_prior_splits_by_owner_then_helps_the_overdue():
+    from halo_vrp.online.prior import roster_prior
+
+    policy = HaloOnline()
+    prior = roster_prior(np.array([[0.1, 0.1], [0.9, 0.9]]), 4)
+    assert prior.owners(_roster_view(0.0).task_positions).tolist() == [0, 0, 1, 1]
+    assert set(policy.plan(_roster_view(0.0, robot=0))) == {0, 1}
+    assert set(policy.plan(_roster_view(0.0, robot=1))) == {2, 3}
+    # robot 0 with only robot 1's tasks left: nothing until robot 1 is overdue, then both
+    only_theirs = replace(_roster_view(0.0), task_ids=np.array([2, 3]))
+    only_theirs = replace(only_theirs, task_positions=_roster_view(0.0).task_positions[2:])
+    assert len(policy.plan(only_theirs)) == 0
+    late = replace(only_theirs, time=1.01 * policy.patience * prior.lengths[1])
+    assert set(policy.plan(late)) == {2, 3}
+
+
+def test_roster_prior_is_a_partition_and_repeatable():
+    from halo_vrp.online.prior import _prior, roster_prior
+
+    depots = np.random.default_rng(1).random((7, 2))
+    pts = np.random.default_rng(2).random((500, 2))
+    a = roster_prior(depots, 60).owners(pts)
+    _prior.cache_clear()
+    b = roster_prior(depots, 60).owners(pts)
+    assert np.array_equal(a, b) and a.min() >= 0 and a.max() < 7
+    orders = HaloOnline().standing_orders(depots, pts, 60)
+    assert (orders.cells.sum(axis=0) == 1).all()  # every cell has exactly one owner
+    assert (orders.roam_after >= orders.wake_times.max()).all()
+
+
+def test_bad_halo_options_are_refused():
+    from halo_vrp.errors import HaloError
+
+    with pytest.raises(HaloError, match="roster prior"):
+        HaloOnline(prior="nope")
+    with pytest.raises(HaloError, match="patience"):
+        HaloOnline(patience=0)
 
 
 def test_halo_online_same_seed_same_result():

@@ -186,7 +186,17 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     print(f"wrote {args.json}")
 
 
-SIM_POLICIES = ("halo", "halo-radio", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+SIM_POLICIES = (
+    "halo",
+    "roster",
+    "halo-local",
+    "halo-radio",
+    "own-route",
+    "greedy",
+    "cbba",
+    "ortools-rh",
+    "oracle",
+)
 
 
 def _cmd_bench_online(args: argparse.Namespace) -> None:

@@ -30,7 +30,19 @@ from halo_vrp.errors import HaloError
 
 FLEETS = ((10, 100), (10, 500), (10, 1000), (50, 1000), (100, 1000))
 HIDDEN = (0.0, 0.25, 0.5)
-POLICIES = ("halo", "halo-radio", "own-route", "greedy", "cbba", "ortools-rh", "oracle")
+# every name the tables know, in column order; the bench runs DEFAULT_POLICIES unless told
+POLICIES = (
+    "halo",
+    "roster",
+    "halo-local",
+    "halo-radio",
+    "own-route",
+    "greedy",
+    "cbba",
+    "ortools-rh",
+    "oracle",
+)
+DEFAULT_POLICIES = tuple(p for p in POLICIES if p != "halo-radio")
 TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
 # The central OR-Tools receding horizon re-solves at every completion with a 0.2 s limit: about
@@ -67,12 +79,12 @@ class Run:
 
 def plan_runs(
     seeds: int,
-    policies=POLICIES,
+    policies=DEFAULT_POLICIES,
     fleets=FLEETS,
     hidden=HIDDEN,
     taus=TAUS,
     faults=tuple(FAULTS),
-    tau_policies=("halo", "halo-radio", "own-route", "cbba"),
+    tau_policies=("halo", "halo-local", "own-route", "cbba"),
 ) -> list[Run]:
     """Every run of the three tables; the ``tau`` and fault tables use (10, 100), hidden 0."""
     runs = [

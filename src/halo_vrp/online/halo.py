@@ -1,29 +1,36 @@
-"""HALO online: each robot allocates what it knows among the robots around it, on board.
+"""HALO online: each robot allocates what it knows on board, with no central planner.
 
-The ego robot builds its local subgraph with the shared graph builder
-(:func:`halo_vrp.graph.build_graph`): its robot nodes are the ego robot and the radio
-neighbours it hears this step, its task nodes the outstanding tasks it knows (the neighbours
-know them too: knowledge is merged on contact, so every robot node gets every task edge). The
-network allocates every task to one of these robots; the ego robot routes its own share
-(position -> share -> depot) with the numba router and moves. Its neighbours run the same
-computation on (nearly) the same merged knowledge, so their predicted shares are what they do.
+Two ways to coordinate, both without a message, as policies:
 
-Silent nodes (``silent=True``, the ``halo`` policy): a robot seen within ``r`` but not heard
-shows its position (its depot is the fleet's published home) but not its plan or knowledge.
-Measured, giving such robots a share through the network does not pay (their views differ from
-the ego's, so shares get lost or doubled; see ``benchmarks/results/online.md``). What does pay:
-the ego robot leaves a task out of its share when a silent robot is nearer to it and sees it.
-That rule is symmetric, so two robots that see each other agree on it without a message.
+``halo`` (default): the roster prior (:mod:`halo_vrp.online.prior`). Before the mission every
+robot computes the same split of the square among the whole fleet from the published depots:
+the HALO allocator (the shipped ``default`` network, greedy) on a grid of virtual tasks, then a
+fixed number of min-max polish iterations. On board a robot routes the tasks it knows in its
+own part (position -> share -> depot) and explores only its own part; with nothing to do it
+waits at its depot. It helps with another robot's task only when its own share is empty and
+that owner is overdue (``patience`` times the owner's expected route length has passed), and
+it explores the others' parts only after ``patience`` times the longest expected route: that
+is how the tasks of a crashed robot, or of an owner that never learns of them, get done.
+``roster`` is the same with the sweep construction in place of the network (a classical
+reference, so the network's part stays visible).
 
-Three more rules keep the decentralised split safe:
+``halo-local`` (and ``halo-radio``, without silent nodes): the ego robot builds its local
+subgraph with the shared graph builder (:func:`halo_vrp.graph.build_graph`) from itself and the
+radio neighbours it hears, runs the ``online`` weights (the default network fine-tuned on local
+views, ``benchmarks/train_online.py``) and routes its own share. A robot seen within ``r`` but
+not heard (a silent node) gets no share through the network (their views differ, so shares get
+lost or doubled); instead the ego robot leaves a task to a silent robot that is nearer to it
+and sees it, a symmetric rule both reach without a message. With no robot node but the ego one
+the allocation is "all mine" (own-route), and a robot whose share is empty takes every known
+outstanding task (``idle_help``), so no task stalls.
 
-- With no robot node but the ego one the allocation is "all mine": HALO reduces to own-route,
-  and the network is skipped (same result, no cost).
-- A robot whose share is empty takes every known outstanding task (own-route), so a task left
-  to a robot that never learns of it cannot stall the mission (``idle_help``).
-- The weights are the ``online`` ones: the default network fine-tuned on local views
-  (:mod:`halo_vrp.train.views`, ``benchmarks/train_online.py``), where robots stand away from
-  their depots.
+Measured at (10 robots, 100 tasks, tau 0.05, r 0.3) on tuning seeds 1000-1019 (the bench uses
+0-19): ``halo-local`` completion / makespan 1.52 / 2.19 (bench seeds: 1.42 / 2.07), ``roster``
+1.246 / 1.469. Choices inside the prior policy, same seeds: splitting the radio group's tasks
+with the network made it worse (1.285 / 1.519); helping overdue owners while still busy made
+hidden 50 % worse (1.845 vs 1.696); patrolling one's own part instead of waiting at the depot
+made both worse (1.513 / 1.697 at hidden 0 / 50 %); patience 1.0 hurt without faults (1.549)
+but halved the crash cost (2.48 vs 2.75 with 20 % crashes and 30 % loss), 2.0 doubled it.
 """
 
 from __future__ import annotations
@@ -31,12 +38,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cache
-from typing import ClassVar
 
 import numpy as np
 import torch
 
-from halo_vrp.online.policies import RobotView
+from halo_vrp.errors import HaloError
+from halo_vrp.online.policies import RobotView, StandingOrders
+from halo_vrp.online.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router
 
 
@@ -49,37 +57,60 @@ def _shipped_model(name: str):
     return model
 
 
+PRIORS = ("halo", "sweep")
+
+
 @dataclass(frozen=True)
 class HaloOnline:
-    """The HALO online policy (module docstring).
+    """The HALO online policies (module docstring).
 
     Parameters
     ----------
+    prior
+        Construction of the roster prior (``"halo"``: the policy ``halo``; ``"sweep"``: the
+        policy ``roster``), or ``None`` for the local-subgraph network (``halo-local``).
     silent
-        Defer to the robots seen within ``r`` but not heard (``halo``); ``False``: radio
-        neighbours only (``halo-radio``).
+        Without a prior: defer to the robots seen within ``r`` but not heard (``halo-local``);
+        ``False``: radio neighbours only (``halo-radio``).
     weights
-        Shipped weights by name (``"online"``, ``"default"``, ``"paper"``) or a checkpoint path.
+        Without a prior: shipped weights by name (``"online"``, ``"default"``, ``"paper"``) or
+        a checkpoint path.
+    patience
+        With a prior: an owner is overdue after ``patience`` times its expected route length,
+        and a robot explores beyond its own part after ``patience`` times the longest one.
     idle_help
-        A robot with an empty share routes every known outstanding task.
+        Without a prior: a robot with an empty share routes every known outstanding task.
     router
         Routes the ego robot's share; the numba router without kicks by default (replans are
         frequent and small).
     """
 
+    prior: str | None = "halo"
     silent: bool = True
     weights: str = "online"
+    patience: float = 1.3
     idle_help: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
-    uses_neighbours: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        if self.prior is not None and self.prior not in PRIORS:
+            raise HaloError(f"unknown roster prior {self.prior!r}; choose from {', '.join(PRIORS)}")
+        if not self.patience > 0:
+            raise HaloError(f"patience must be positive, got {self.patience}")
 
     @property
     def name(self) -> str:
-        return "halo" if self.silent else "halo-radio"
+        if self.prior is not None:
+            return "halo" if self.prior == "halo" else "roster"
+        return "halo-local" if self.silent else "halo-radio"
+
+    @property
+    def uses_neighbours(self) -> bool:
+        return self.prior is None
 
     @property
     def uses_silent(self) -> bool:
-        return self.silent
+        return self.prior is None and self.silent
 
     def warm_up(self) -> None:
         """Load the weights and compile the router before any replan is timed."""
@@ -95,6 +126,8 @@ class HaloOnline:
             neighbour_depots=np.array([[0.9, 0.9]]),
             neighbour_plans=(np.zeros(0, np.int64),),
             neighbour_links=np.zeros((1, 1), bool),
+            roster=np.array([[0.5, 0.5], [0.9, 0.9]]),
+            num_tasks=3,
         )
         self.plan(view)
 
@@ -121,8 +154,26 @@ class HaloOnline:
             assign = model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
         return np.flatnonzero(assign == 0)
 
+    def standing_orders(
+        self, roster: np.ndarray, centres: np.ndarray, num_tasks: int
+    ) -> StandingOrders | None:
+        """With a prior: each robot's own cells, when it may roam, and the overdue times."""
+        if self.prior is None:
+            return None
+        prior = roster_prior(roster, num_tasks, self.prior)
+        cells = prior.owners(centres)[None] == np.arange(len(roster))[:, None]
+        due = self.patience * prior.lengths
+        return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due))
+
     def share(self, view: RobotView) -> np.ndarray:
         """Indices into ``view.task_ids`` the ego robot takes, shape ``(j,)``, ascending."""
+        if self.prior is not None:
+            prior = roster_prior(view.roster, view.num_tasks, self.prior)
+            owner = prior.owners(view.task_positions)
+            own = owner == view.robot
+            if own.any():
+                return np.flatnonzero(own)
+            return np.flatnonzero(self.patience * prior.lengths[owner] <= view.time)
         mine = self.network_share(view)
         if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
             return mine
@@ -134,7 +185,7 @@ class HaloOnline:
 
     def plan(self, view: RobotView) -> np.ndarray:
         mine = self.share(view)
-        if len(mine) == 0 and self.idle_help:
+        if len(mine) == 0 and self.idle_help and self.prior is None:
             mine = np.arange(len(view.task_ids))
         if len(mine) == 0:
             return np.zeros(0, dtype=np.int64)

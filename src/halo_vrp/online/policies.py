@@ -66,6 +66,31 @@ class RobotView:
     silent_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     obs_radius: float = math.inf
     comm_radius: float = math.inf
+    roster: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    num_tasks: int = 0
+
+
+@dataclass(frozen=True)
+class StandingOrders:
+    """What a policy fixes for the whole fleet before the mission, from the roster alone.
+
+    Attributes
+    ----------
+    cells
+        Shape ``(M, C)``, bool: the coverage cells robot ``i`` owns. Until ``roam_after[i]`` a
+        robot with nothing to do explores only its own cells not yet seen in its current sweep,
+        and waits at its depot when there are none; afterwards it explores everywhere (its own
+        cells first).
+    roam_after
+        Shape ``(M,)``: see ``cells``.
+    wake_times
+        Shape ``(k,)``: times at which every robot replans even if it learned nothing (a plan
+        that depends on the clock).
+    """
+
+    cells: np.ndarray
+    roam_after: np.ndarray
+    wake_times: np.ndarray
 
 
 class Policy(Protocol):
@@ -76,7 +101,9 @@ class Policy(Protocol):
     robots seen but not heard. An optional ``warm_up()`` method is called before the run, so
     loading weights or compiling is not counted as replanning time. An optional ``central``
     attribute, true for a central planner (not a decentralised one), gives every robot's view
-    all active tasks and every other alive robot as a neighbour, with its current plan.
+    all active tasks and every other alive robot as a neighbour, with its current plan. An
+    optional ``standing_orders(roster, cell_centres, num_tasks)`` method returns
+    :class:`StandingOrders` (or ``None``) for the world's exploration.
     """
 
     name: str
@@ -153,8 +180,9 @@ class Greedy:
 def get_policy(name: str) -> Policy:
     """The policy registered as ``name``.
 
-    ``"halo"`` (HALO online with silent robot nodes), ``"halo-radio"`` (radio neighbours
-    only), ``"own-route"``,
+    ``"halo"`` (HALO online with the roster prior), ``"roster"`` (the same prior by the sweep
+    construction), ``"halo-local"`` (HALO on the local subgraph, with silent robot nodes),
+    ``"halo-radio"`` (the same, radio neighbours only), ``"own-route"``,
     ``"greedy"``, ``"cbba"`` or ``"ortools-rh"`` (central receding horizon). The offline oracle
     is not a policy: see :func:`halo_vrp.online.oracle.oracle_result`.
     """
@@ -165,7 +193,9 @@ def get_policy(name: str) -> Policy:
 
     policies = {
         "halo": HaloOnline,
-        "halo-radio": lambda: HaloOnline(silent=False),
+        "roster": lambda: HaloOnline(prior="sweep"),
+        "halo-local": lambda: HaloOnline(prior=None),
+        "halo-radio": lambda: HaloOnline(prior=None, silent=False),
         "own-route": OwnRoute,
         "greedy": Greedy,
         "cbba": CBBA,

@@ -195,6 +195,9 @@ class World:
         self._alive = np.flatnonzero(self.alive)
         self.heard: list[list[int]] = [[] for _ in range(m)]
         self._news_before, self._idle_steps = 0, 0
+        orders = getattr(policy, "standing_orders", None)
+        self.orders = None if orders is None else orders(self.depots, self.grid.centres, n)
+        self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
     # ---------------------------------------------------------------- learning
     def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
@@ -297,6 +300,8 @@ class World:
             silent_depots=silent_dep,
             obs_radius=self.config.obs_radius,
             comm_radius=self.config.comm_radius,
+            roster=self.depots,
+            num_tasks=self.config.num_tasks,
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
@@ -307,6 +312,10 @@ class World:
             self.known_done[alive] |= self.status == DONE
         outstanding = self.known & ~self.known_done
         changed = (outstanding != self.planned_for).any(axis=1)
+        if self._wakes and self._wakes[0] <= self.t:
+            while self._wakes and self._wakes[0] <= self.t:
+                self._wakes.pop(0)
+            changed[:] = True
         n = self.config.num_tasks
         for i in alive:
             if not outstanding[i].any():
@@ -354,10 +363,10 @@ class World:
                 target = self.depots[i]
             else:
                 if explore is None:
-                    todo = self.coverage[i] < self.sweep_start[i]
-                    if not todo.any():
-                        todo = self.coverage[i] < t
-                    explore = self.grid.nearest(np.array([x, y]), todo)
+                    todo = self._todo(i, t)
+                    here = np.array([x, y])
+                    # nothing of its own left to explore before it may roam: wait at the depot
+                    explore = self.depots[i] if todo is None else self.grid.nearest(here, todo)
                     if explore is None:
                         break
                 target = explore
@@ -381,6 +390,25 @@ class World:
         self.plans[i] = plan[k:]
         self.pos[i] = (x, y)
         return points
+
+    def _todo(self, i: int, t: float) -> np.ndarray | None:
+        """Cells robot ``i`` explores toward, shape ``(C,)`` bool; ``None``: wait at the depot.
+
+        Those not seen since its sweep began, else those not in view now (it keeps patrolling).
+        With standing orders, its own cells first; before it may roam only its own unseen ones,
+        and none left means waiting at the depot.
+        """
+        fresh = self.coverage[i] < self.sweep_start[i]
+        if self.orders is not None:
+            own = self.orders.cells[i]
+            if t < self.orders.roam_after[i]:
+                return fresh & own if (fresh & own).any() else None
+            for todo in (fresh, self.coverage[i] < t):
+                if (todo & own).any():
+                    return todo & own
+                if todo.any():
+                    return todo
+        return fresh if fresh.any() else self.coverage[i] < t
 
     def _resolve(self, arrivals: list[tuple[float, int, int]]) -> None:
         for t, i, j in sorted(arrivals):

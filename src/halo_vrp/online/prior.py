@@ -1,0 +1,98 @@
+"""The roster prior: a split of the square among the whole fleet, agreed without a message.
+
+Before the mission every robot holds the fleet's roster (each robot's depot, SPEC section 4: a
+robot's depot is its published home) and knows that tasks are spread uniformly. From these alone
+each robot solves the same offline min-max problem: ``G x G`` virtual tasks on a regular grid,
+every robot at its depot, solved by the sweep construction and a fixed number of min-max polish
+iterations (no clock in it, so the result is the same bits on every robot). A point of the
+square then belongs to the robot whose route holds the virtual task nearest to it.
+
+This is the coordination a radio cannot give at ``tau = 0.05``: two robots that never meet still
+agree on who owns a task, because they computed the same table. Measured offline at
+(10 robots, 100 tasks, 10 seeds), routing each robot's real tasks by this split gives a makespan
+of 1.29; the shipped network run on the same virtual grid gives 1.54 and the network run on the
+real tasks, all known, 1.57 (the polished oracle: 1.06). So the prior is classical: the network
+keeps the splits it is good at (among radio neighbours, see :mod:`halo_vrp.online.halo`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def grid_side(num_robots: int) -> int:
+    """Virtual tasks per side: about ten per robot, at least ten per side.
+
+    Ten per robot is enough to draw the split; more only slows the offline solve (at 10 robots
+    a 16 x 16 grid split no better than 10 x 10: 1.35 vs 1.29 offline).
+    """
+    return max(10, math.ceil(math.sqrt(10 * num_robots)))
+
+
+@dataclass(frozen=True)
+class RosterPrior:
+    """The split of the square among a fleet (module docstring).
+
+    Attributes
+    ----------
+    grid
+        Shape ``(G * G, 2)``: the virtual tasks.
+    labels
+        Shape ``(G * G,)``, int64: the robot owning each virtual task.
+    lengths
+        Shape ``(M,)``: each robot's route over its virtual tasks, depot to depot, times
+        ``sqrt(num_tasks / G^2)`` (a tour through ``n`` uniform points grows as ``sqrt(n)``):
+        about when the fleet expects robot ``i`` to be done with its share.
+    """
+
+    grid: np.ndarray
+    labels: np.ndarray
+    lengths: np.ndarray
+    tree: cKDTree
+
+    def owners(self, points: np.ndarray) -> np.ndarray:
+        """Shape ``(n,)``, int64: the robot owning each of ``points`` (shape ``(n, 2)``)."""
+        if len(points) == 0:
+            return np.zeros(0, dtype=np.int64)
+        return self.labels[self.tree.query(points)[1]]
+
+
+def roster_prior(
+    depots: np.ndarray, num_tasks: int, method: str = "halo", iterations: int = 2000
+) -> RosterPrior:
+    """The roster prior of a fleet at ``depots`` (shape ``(M, 2)``) for ``num_tasks`` tasks.
+
+    ``method``: the offline construction (``"halo"``: the shipped default network, greedy;
+    ``"sweep"``); ``iterations``: min-max polish iterations after it (a count, not a time, so
+    every robot gets the same bits). Cached: in the simulator every robot computes the same.
+    """
+    depots = np.ascontiguousarray(depots, dtype=np.float64)
+    return _prior(depots.tobytes(), len(depots), int(num_tasks), method, iterations)
+
+
+@lru_cache(maxsize=8)
+def _prior(
+    depots_bytes: bytes, m: int, num_tasks: int, method: str, iterations: int
+) -> RosterPrior:
+    from halo_vrp.baselines.polish import polish
+    from halo_vrp.instance import Instance
+    from halo_vrp.solve import METHODS, SolveOptions
+
+    depots = np.frombuffer(depots_bytes, dtype=np.float64).reshape(m, 2)
+    side = grid_side(m)
+    ticks = (np.arange(side) + 0.5) / side
+    grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
+    solution = METHODS[method](Instance(grid, depots, m), SolveOptions())
+    if iterations > 0:
+        solution = polish(solution, time_limit_s=None, max_iterations=iterations)
+    labels = np.full(len(grid), -1, dtype=np.int64)
+    for i, route in enumerate(solution.routes):
+        labels[np.asarray(route, dtype=np.int64)] = i
+    # a rough scaling (the depot legs do not grow): exact when real and virtual counts match
+    lengths = solution.route_lengths() * math.sqrt(max(num_tasks, 1) / len(grid))
+    return RosterPrior(grid, labels, lengths, cKDTree(grid))
