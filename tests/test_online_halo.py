@@ -127,6 +127,8 @@ def test_bad_halo_options_are_refused():
         HaloOnline(prior="nope")
     with pytest.raises(HaloError, match="patience"):
         HaloOnline(patience=0)
+    with pytest.raises(HaloError, match="roster"):
+        HaloOnline().plan(_view())  # a view without the fleet's roster
 
 
 def test_halo_online_same_seed_same_result():
@@ -135,3 +137,19 @@ def test_halo_online_same_seed_same_result():
     for d in (a, b):
         d.pop("replan_ms_mean"), d.pop("replan_ms_p95")
     assert a == b and a["tasks_completed"] == 30
+
+
+def test_robots_spot_crashed_robots_they_see():
+    from halo_vrp.online.world import World
+
+    # r = 1.5 covers the square: every robot sees every other one
+    cfg = SimConfig(5, 30, obs_radius=1.5, crash_fraction=0.4, crash_time=0.05, seed=5)
+    world = World(cfg, get_policy("halo"), beacon=True)
+    for _ in range(10):
+        world.begin_step()
+        assert world.end_step() is None
+    crashed = np.isfinite(world.crash_times)
+    alive = np.flatnonzero(~crashed)
+    # every survivor takes the two crashed robots for crashed, and no survivor for crashed
+    assert world.known_crashed[np.ix_(alive, np.flatnonzero(crashed))].all()
+    assert not world.known_crashed[:, alive].any()

@@ -8,9 +8,11 @@ the HALO allocator (the shipped ``default`` network, greedy) on a grid of virtua
 fixed number of min-max polish iterations. On board a robot routes the tasks it knows in its
 own part (position -> share -> depot) and explores only its own part; with nothing to do it
 waits at its depot. It helps with another robot's task only when its own share is empty and
-that owner is overdue (``patience`` times the owner's expected route length has passed), and
-it explores the others' parts only after ``patience`` times the longest expected route: that
-is how the tasks of a crashed robot, or of an owner that never learns of them, get done.
+that owner is overdue (``patience`` times the owner's expected route length has passed) or
+believed crashed (seen stopped away from its depot, or heard of), and it explores the others'
+parts only after ``patience`` times the longest expected route (a crashed robot's part at
+once): that is how the tasks of a crashed robot, or of an owner that never learns of them, get
+done.
 ``roster`` is the same with the sweep construction in place of the network (a classical
 reference, so the network's part stays visible).
 
@@ -173,7 +175,8 @@ class HaloOnline:
             own = owner == view.robot
             if own.any():
                 return np.flatnonzero(own)
-            return np.flatnonzero(self.patience * prior.lengths[owner] <= view.time)
+            overdue = self.patience * prior.lengths[owner] <= view.time
+            return np.flatnonzero(overdue | np.isin(owner, view.crashed))
         mine = self.network_share(view)
         if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
             return mine

@@ -68,6 +68,7 @@ class RobotView:
     comm_radius: float = math.inf
     roster: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     num_tasks: int = 0
+    crashed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -78,9 +79,10 @@ class StandingOrders:
     ----------
     cells
         Shape ``(M, C)``, bool: the coverage cells robot ``i`` owns. Until ``roam_after[i]`` a
-        robot with nothing to do explores only its own cells not yet seen in its current sweep,
-        and waits at its depot when there are none; afterwards it explores everywhere (its own
-        cells first).
+        robot with nothing to do explores only its own cells (and those of robots it believes
+        crashed) not yet seen in its current sweep, and waits at its depot when there are none;
+        afterwards it explores everywhere (those cells first). A world with standing orders
+        also lets robots spot crashed robots they see and tell each other (``RobotView.crashed``).
     roam_after
         Shape ``(M,)``: see ``cells``.
     wake_times

@@ -1,18 +1,21 @@
 """The roster prior: a split of the square among the whole fleet, agreed without a message.
 
 Before the mission every robot holds the fleet's roster (each robot's depot, SPEC section 4: a
-robot's depot is its published home) and knows that tasks are spread uniformly. From these alone
-each robot solves the same offline min-max problem: ``G x G`` virtual tasks on a regular grid,
-every robot at its depot, solved by the sweep construction and a fixed number of min-max polish
-iterations (no clock in it, so the result is the same bits on every robot). A point of the
-square then belongs to the robot whose route holds the virtual task nearest to it.
+robot's depot is its published home), the mission's task count ``N``, and knows that tasks are
+spread uniformly. From these alone each robot solves the same offline min-max problem: ``G x G``
+virtual tasks on a regular grid, every robot at its depot, solved by a construction (the HALO
+allocator, greedy, or the sweep) and a fixed number of min-max polish iterations (a count, not
+a clock, so every robot gets the same bits). A point of the square then belongs to the robot
+whose route holds the virtual task nearest to it, and each robot's virtual route length, scaled
+to ``N`` tasks, says when the fleet expects it to be done.
 
 This is the coordination a radio cannot give at ``tau = 0.05``: two robots that never meet still
-agree on who owns a task, because they computed the same table. Measured offline at
-(10 robots, 100 tasks, 10 seeds), routing each robot's real tasks by this split gives a makespan
-of 1.29; the shipped network run on the same virtual grid gives 1.54 and the network run on the
-real tasks, all known, 1.57 (the polished oracle: 1.06). So the prior is classical: the network
-keeps the splits it is good at (among radio neighbours, see :mod:`halo_vrp.online.halo`).
+agree on who owns a task, because they computed the same table. A development check at
+(10 robots, 100 tasks, 10 seeds), routing each robot's real tasks, all known, by the split:
+1.29 with the sweep-built split (polished for 0.2 s), 1.54 with the network alone on the grid,
+1.57 with the network on the real tasks, 0.996-1.06 for the polished oracle. The polish does
+most of the work; :mod:`halo_vrp.online.halo` reports the network-built and the sweep-built
+priors side by side (policies ``halo`` and ``roster``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from halo_vrp.errors import HaloError
 
 
 def grid_side(num_robots: int) -> int:
@@ -72,6 +77,10 @@ def roster_prior(
     every robot gets the same bits). Cached: in the simulator every robot computes the same.
     """
     depots = np.ascontiguousarray(depots, dtype=np.float64)
+    if depots.ndim != 2 or depots.shape[1] != 2 or len(depots) == 0:
+        raise HaloError(
+            f"the roster prior needs the fleet's depots, shape (M, 2); got {depots.shape}"
+        )
     return _prior(depots.tobytes(), len(depots), int(num_tasks), method, iterations)
 
 

@@ -195,6 +195,10 @@ class World:
         self._alive = np.flatnonzero(self.alive)
         self.heard: list[list[int]] = [[] for _ in range(m)]
         self._news_before, self._idle_steps = 0, 0
+        # robots i believes crashed: seen standing still, away from their depot, two steps running
+        self.known_crashed = np.zeros((m, m), dtype=bool)
+        self._last_seen = np.full((m, m), -np.inf)  # when i last saw j
+        self._seen_pos = np.zeros((m, m, 2))  # where
         orders = getattr(policy, "standing_orders", None)
         self.orders = None if orders is None else orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
@@ -228,10 +232,37 @@ class World:
                 self.known[i, new] = True
                 self._news(i, t)
             self._learn_done(i, ids[(st == DONE) & self.known[i, ids]], t)
+        if self.orders is not None:
+            self._sense_robots(alive)
         seen = self.grid.in_view(self.pos[alive])
         cov = self.coverage[alive]
         cov[seen] = t
         self.coverage[alive] = cov
+
+    def _sense_robots(self, alive: np.ndarray) -> None:
+        """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
+
+        A robot seen at the same place on two steps running, not at its depot, has stopped
+        where no policy with standing orders stops (they wait only at their depots): it is
+        taken for crashed. A wrong guess costs only help it did not need.
+        """
+        t, dt = self.t, self.config.dt
+        near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
+        for i, js in zip(alive, near, strict=True):
+            js = np.asarray([j for j in js if j != i], dtype=np.int64)
+            if len(js) == 0:
+                continue
+            p = self.pos[js]
+            still = (self._last_seen[i, js] >= t - dt - _EPS) & (
+                np.abs(self._seen_pos[i, js] - p).max(axis=1) < _EPS
+            )
+            away = np.abs(p - self.depots[js]).max(axis=1) > _EPS
+            new = js[still & away & ~self.known_crashed[i, js]]
+            if len(new):
+                self.known_crashed[i, new] = True
+                self._news(i, t)
+            self._last_seen[i, js] = t
+            self._seen_pos[i, js] = p
 
     def _communicate(self, alive: np.ndarray) -> list[list[int]]:
         heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
@@ -248,6 +279,7 @@ class World:
         self.delivered += len(src)
         # everyone sends what it knew before the exchange: the result is order-free
         known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
+        crashed = self.known_crashed[src].copy()
         plans = [tuple(self.plans[s]) for s in src]
         for k, (s, d) in enumerate(zip(src, dst, strict=True)):
             heard[d].append(int(s))
@@ -257,6 +289,9 @@ class World:
                 self._news(d, self.t)
             self._learn_done(d, np.flatnonzero(done[k]), self.t)
             np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
+            if (crashed[k] & ~self.known_crashed[d]).any():
+                self.known_crashed[d] |= crashed[k]
+                self._news(d, self.t)
             self._sent_plans[(int(s), int(d))] = plans[k]
         return heard
 
@@ -302,6 +337,7 @@ class World:
             comm_radius=self.config.comm_radius,
             roster=self.depots,
             num_tasks=self.config.num_tasks,
+            crashed=np.flatnonzero(self.known_crashed[i]),
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
@@ -400,7 +436,8 @@ class World:
         """
         fresh = self.coverage[i] < self.sweep_start[i]
         if self.orders is not None:
-            own = self.orders.cells[i]
+            # a crashed robot's cells are everyone's to explore
+            own = self.orders.cells[i] | self.orders.cells[self.known_crashed[i]].any(axis=0)
             if t < self.orders.roam_after[i]:
                 return fresh & own if (fresh & own).any() else None
             for todo in (fresh, self.coverage[i] < t):
