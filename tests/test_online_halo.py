@@ -153,3 +153,33 @@ def test_robots_spot_crashed_robots_they_see():
     # every survivor takes the two crashed robots for crashed, and no survivor for crashed
     assert world.known_crashed[np.ix_(alive, np.flatnonzero(crashed))].all()
     assert not world.known_crashed[:, alive].any()
+
+
+def test_radio_split_shares_the_groups_tasks_consistently():
+    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75], [0.5, 0.45], [0.45, 0.6]])
+    here = np.array([[0.5, 0.5], [0.53, 0.5]])
+
+    def view(robot: int) -> RobotView:
+        other = 1 - robot
+        return _view(
+            robot=robot,
+            position=here[robot],
+            depot=roster[robot],
+            task_ids=np.arange(6),
+            task_positions=tasks,
+            neighbour_ids=np.array([other]),
+            neighbour_positions=here[other][None],
+            neighbour_depots=roster[other][None],
+            neighbour_plans=(np.zeros(0, np.int64),),
+            neighbour_links=np.zeros((1, 1), bool),
+            roster=roster,
+            num_tasks=6,
+        )
+
+    shares = [set(HaloOnline().share(view(i)).tolist()) for i in (0, 1)]
+    # both run the network on the same group and tasks: the shares are disjoint and cover all
+    assert shares[0].isdisjoint(shares[1]) and shares[0] | shares[1] == set(range(6))
+    # without the radio split each keeps to its own part of the square
+    alone = [set(HaloOnline(radio_split=False).share(view(i)).tolist()) for i in (0, 1)]
+    assert alone[0].isdisjoint(alone[1]) and alone[0] | alone[1] == set(range(6))

@@ -188,6 +188,7 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
 
 SIM_POLICIES = (
     "halo",
+    "halo-prior",
     "roster",
     "halo-local",
     "halo-radio",

@@ -33,6 +33,7 @@ HIDDEN = (0.0, 0.25, 0.5)
 # every name the tables know, in column order; the bench runs DEFAULT_POLICIES unless told
 POLICIES = (
     "halo",
+    "halo-prior",
     "roster",
     "halo-local",
     "halo-radio",

@@ -1,20 +1,23 @@
 """HALO online: each robot allocates what it knows on board, with no central planner.
 
-Two ways to coordinate, both without a message, as policies:
+Policies:
 
-``halo`` (default): the roster prior (:mod:`halo_vrp.online.prior`). Before the mission every
-robot computes the same split of the square among the whole fleet from the published depots:
-the HALO allocator (the shipped ``default`` network, greedy) on a grid of virtual tasks, then a
-fixed number of min-max polish iterations. On board a robot routes the tasks it knows in its
-own part (position -> share -> depot) and explores only its own part; with nothing to do it
-waits at its depot. It helps with another robot's task only when its own share is empty and
-that owner is overdue (``patience`` times the owner's expected route length has passed) or
-believed crashed (seen stopped away from its depot, or heard of), and it explores the others'
-parts only after ``patience`` times the longest expected route (a crashed robot's part at
-once): that is how the tasks of a crashed robot, or of an owner that never learns of them, get
-done.
-``roster`` is the same with the sweep construction in place of the network (a classical
-reference, so the network's part stays visible).
+``halo`` (default): the roster prior (:mod:`halo_vrp.online.prior`) plus the network on the
+local subgraph. Before the mission every robot computes the same split of the square among the
+whole fleet from the published depots: the HALO allocator (the shipped ``default`` network,
+greedy) on a grid of virtual tasks, then a fixed number of min-max polish iterations. On board,
+when the robot hears radio neighbours, its local subgraph is itself, those neighbours and the
+known tasks any of them owns (or may take over, below); the ``online`` network splits it and
+the robot routes its share (SPEC section 4). Alone, it routes the tasks it knows in its own
+part (position -> share -> depot). It explores only its own part and waits at its depot with
+nothing to do. It takes another robot's task only when its own share is empty and that owner
+is overdue (``patience`` times the owner's expected route length has passed) or believed
+crashed (seen stopped away from its depot, or heard of), and explores the others' parts only
+after ``patience`` times the longest expected route (a crashed robot's part at once): that is
+how the tasks of a crashed robot, or of an owner that never learns of them, get done. A robot
+that crashes while waiting at its depot is not spotted; its part waits until it is overdue.
+``halo-prior`` is the same without the radio split (the prior alone decides), ``roster`` that
+with the sweep construction in place of the network, so the network's part stays visible.
 
 ``halo-local`` (and ``halo-radio``, without silent nodes): the ego robot builds its local
 subgraph with the shared graph builder (:func:`halo_vrp.graph.build_graph`) from itself and the
@@ -27,18 +30,18 @@ the allocation is "all mine" (own-route), and a robot whose share is empty takes
 outstanding task (``idle_help``), so no task stalls.
 
 Measured at (10 robots, 100 tasks, tau 0.05, r 0.3) on tuning seeds 1000-1019 (the bench uses
-0-19): ``halo-local`` completion / makespan 1.52 / 2.19 (bench seeds: 1.42 / 2.07), ``roster``
-1.246 / 1.469. Choices inside the prior policy, same seeds: splitting the radio group's tasks
-with the network made it worse (1.285 / 1.519); helping overdue owners while still busy made
-hidden 50 % worse (1.845 vs 1.696); patrolling one's own part instead of waiting at the depot
-made both worse (1.513 / 1.697 at hidden 0 / 50 %); patience 1.0 hurt without faults (1.549)
-but halved the crash cost (2.48 vs 2.75 with 20 % crashes and 30 % loss), 2.0 doubled it.
+0-19), before crash spotting was added: ``roster`` completion / makespan 1.246 / 1.469; with
+the radio split (network) 1.285 / 1.519. Choices inside the prior policies, same seeds:
+helping overdue owners while still busy made hidden 50 % worse (1.845 vs 1.696); patrolling
+one's own part instead of waiting at the depot made both worse (1.513 / 1.697 at hidden 0 /
+50 %); patience 1.0 hurt without faults (1.549) but lowered the makespan with 20 % crashes
+and 30 % loss (2.48 vs 2.75), patience 2.0 raised it (3.54).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 
 import numpy as np
@@ -48,6 +51,11 @@ from halo_vrp.errors import HaloError
 from halo_vrp.online.policies import RobotView, StandingOrders
 from halo_vrp.online.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router
+
+
+def _restrict(view: RobotView, rows: np.ndarray) -> RobotView:
+    """``view`` with only the tasks ``rows`` (indices into ``view.task_ids``)."""
+    return replace(view, task_ids=view.task_ids[rows], task_positions=view.task_positions[rows])
 
 
 @cache
@@ -91,6 +99,7 @@ class HaloOnline:
     silent: bool = True
     weights: str = "online"
     patience: float = 1.3
+    radio_split: bool = True
     idle_help: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
@@ -102,13 +111,15 @@ class HaloOnline:
 
     @property
     def name(self) -> str:
-        if self.prior is not None:
-            return "halo" if self.prior == "halo" else "roster"
+        if self.prior == "sweep":
+            return "roster"
+        if self.prior == "halo":
+            return "halo" if self.radio_split else "halo-prior"
         return "halo-local" if self.silent else "halo-radio"
 
     @property
     def uses_neighbours(self) -> bool:
-        return self.prior is None
+        return self.prior is None or self.radio_split
 
     @property
     def uses_silent(self) -> bool:
@@ -173,10 +184,15 @@ class HaloOnline:
             prior = roster_prior(view.roster, view.num_tasks, self.prior)
             owner = prior.owners(view.task_positions)
             own = owner == view.robot
-            if own.any():
-                return np.flatnonzero(own)
-            overdue = self.patience * prior.lengths[owner] <= view.time
-            return np.flatnonzero(overdue | np.isin(owner, view.crashed))
+            free = (self.patience * prior.lengths[owner] <= view.time) | np.isin(
+                owner, view.crashed
+            )
+            if self.radio_split and len(view.neighbour_ids):
+                # the local subgraph: the ego robot, the neighbours it hears, and the tasks any
+                # of them owns or may take over; the network splits it (SPEC section 4)
+                pool = np.flatnonzero(own | free | np.isin(owner, view.neighbour_ids))
+                return pool[self.network_share(_restrict(view, pool))]
+            return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
         mine = self.network_share(view)
         if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
             return mine

@@ -182,11 +182,12 @@ class Greedy:
 def get_policy(name: str) -> Policy:
     """The policy registered as ``name``.
 
-    ``"halo"`` (HALO online with the roster prior), ``"roster"`` (the same prior by the sweep
+    ``"halo"`` (HALO online: the roster prior, the network splitting the radio group's tasks),
+    ``"halo-prior"`` (the roster prior alone), ``"roster"`` (the same by the sweep
     construction), ``"halo-local"`` (HALO on the local subgraph, with silent robot nodes),
-    ``"halo-radio"`` (the same, radio neighbours only), ``"own-route"``,
-    ``"greedy"``, ``"cbba"`` or ``"ortools-rh"`` (central receding horizon). The offline oracle
-    is not a policy: see :func:`halo_vrp.online.oracle.oracle_result`.
+    ``"halo-radio"`` (the same, radio neighbours only), ``"own-route"``, ``"greedy"``,
+    ``"cbba"`` or ``"ortools-rh"`` (central receding horizon). The offline oracle is not a
+    policy: see :func:`halo_vrp.online.oracle.oracle_result`.
     """
     # these modules build on this one
     from halo_vrp.online.cbba import CBBA
@@ -195,7 +196,8 @@ def get_policy(name: str) -> Policy:
 
     policies = {
         "halo": HaloOnline,
-        "roster": lambda: HaloOnline(prior="sweep"),
+        "halo-prior": lambda: HaloOnline(radio_split=False),
+        "roster": lambda: HaloOnline(prior="sweep", radio_split=False),
         "halo-local": lambda: HaloOnline(prior=None),
         "halo-radio": lambda: HaloOnline(prior=None, silent=False),
         "own-route": OwnRoute,
