@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+# the online policy names, oracle included, in the bench's column order (a light import)
+from halo_vrp.bench.online import POLICIES as SIM_POLICIES
 from halo_vrp.errors import HaloError
 
 
@@ -184,20 +186,6 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
         print(f"{key:>16}: {getattr(result, key)}")
     print(f"{'replan_ms_mean':>16}: {result.replan_ms_mean:.3f}")
     print(f"wrote {args.json}")
-
-
-SIM_POLICIES = (
-    "halo",
-    "halo-prior",
-    "roster",
-    "halo-local",
-    "halo-radio",
-    "own-route",
-    "greedy",
-    "cbba",
-    "ortools-rh",
-    "oracle",
-)
 
 
 def _cmd_bench_online(args: argparse.Namespace) -> None:
