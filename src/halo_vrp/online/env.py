@@ -106,7 +106,11 @@ class HaloParallelEnv(ParallelEnv):
         # PettingZoo wants the very same space object on every call (space seeding relies on
         # it); one per agent so seeding one agent's space leaves the others alone
         self._obs_spaces = {a: self._make_observation_space() for a in self.possible_agents}
-        self._act_spaces = {a: spaces.Discrete(max_tasks + 1) for a in self.possible_agents}
+        # seeded from the mission, so a run of sampled actions is repeatable
+        self._act_spaces = {
+            a: spaces.Discrete(max_tasks + 1, seed=(1000 * config.seed + i) % 2**32)
+            for i, a in enumerate(self.possible_agents)
+        }
         self._choices: dict[str, np.ndarray] = {}  # agent -> task ids in observation order
 
     def _make_observation_space(self) -> spaces.Dict:
