@@ -53,6 +53,8 @@ class RosterPrior:
         Shape ``(M,)``: each robot's route over its virtual tasks, depot to depot, times
         ``sqrt(num_tasks / G^2)`` (a tour through ``n`` uniform points grows as ``sqrt(n)``):
         about when the fleet expects robot ``i`` to be done with its share.
+    tree
+        A k-d tree over ``grid``, for :meth:`owners`.
     """
 
     grid: np.ndarray
