@@ -183,3 +183,77 @@ def test_radio_split_shares_the_groups_tasks_consistently():
     # without the radio split each keeps to its own part of the square
     alone = [set(HaloOnline(radio_split=False).share(view(i)).tolist()) for i in (0, 1)]
     assert alone[0].isdisjoint(alone[1]) and alone[0] | alone[1] == set(range(6))
+
+
+def test_a_handed_over_task_stays_with_its_new_holder():
+    # robot 1's plan last held task 0 (in robot 0's part): robot 0 leaves it, robot 1 keeps it
+    claims = np.array([1, -1, -1, -1])
+    policy = HaloOnline(on_the_way=0)
+    assert set(policy.plan(replace(_roster_view(0.0, robot=0), claims=claims))) == {1}
+    assert set(policy.plan(replace(_roster_view(0.0, robot=1), claims=claims))) == {0, 2, 3}
+
+
+def test_others_tasks_on_the_way_are_taken():
+    from halo_vrp.online.prior import roster_prior
+
+    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    # robot 0 heads home from (0.6, 0.6) to its task at (0.2, 0.2); (0.55, 0.55) lies on the
+    # way, (0.9, 0.75) does not; both are robot 1's
+    tasks = np.array([[0.2, 0.2], [0.55, 0.55], [0.9, 0.75]])
+    assert roster_prior(roster, 3).owners(tasks).tolist() == [0, 1, 1]
+    view = _view(
+        position=np.array([0.6, 0.6]),
+        depot=roster[0],
+        task_ids=np.array([7, 8, 9]),
+        task_positions=tasks,
+        roster=roster,
+        num_tasks=3,
+    )
+    assert HaloOnline(radio_split=False).plan(view).tolist() == [8, 7]
+    assert HaloOnline(radio_split=False, on_the_way=0).plan(view).tolist() == [7]
+
+
+def test_plans_are_claims_passed_on_by_messages():
+    from halo_vrp.online.world import World
+
+    cfg = SimConfig(2, 20, comm_radius=1.5, seed=2)
+    world = World(cfg, HaloOnline(radio_split=False, on_the_way=0), beacon=True)
+    world.begin_step()
+    plans = [list(p) for p in world.plans]
+    assert world.end_step() is None
+    world.begin_step()
+    for i, j in ((0, 1), (1, 0)):
+        assert plans[j] and (world.claim_by[i, plans[j]] == j).all()
+        assert (world.claim_by[j, plans[j]] == j).all()
+
+
+def test_guarded_split_never_lengthens_the_groups_longest_route():
+    from halo_vrp.routing import route_allocation
+
+    rng = np.random.default_rng(3)
+    policy = HaloOnline()
+    for _ in range(5):
+        view = _view(
+            task_positions=rng.random((12, 2)),
+            neighbour_ids=np.array([3, 4]),
+            neighbour_positions=rng.random((2, 2)),
+            neighbour_depots=rng.random((2, 2)),
+            neighbour_plans=(np.zeros(0, np.int64),) * 2,
+            neighbour_links=np.zeros((2, 2), bool),
+        )
+        owner = rng.choice([0, 3, 4, 6], size=12)  # robot 6 is outside the group
+        split = policy.guarded_split(view, owner)
+        net = policy.network_split(view)
+        group = np.array([0, 3, 4])
+        kept = np.where(np.isin(owner, group), np.searchsorted(group, owner), net)
+        starts = np.concatenate([view.position[None], view.neighbour_positions])[None]
+        ends = np.concatenate([view.depot[None], view.neighbour_depots])[None]
+        longest = {
+            name: route_allocation(policy.router, view.task_positions[None], a[None], starts, ends)[
+                0
+            ].max()
+            for name, a in (("split", split), ("net", net), ("kept", kept))
+        }
+        # the guard returns one of the two, the one with the shorter longest route
+        assert np.array_equal(split, net) or np.array_equal(split, kept)
+        assert longest["split"] <= min(longest["net"], longest["kept"]) + 1e-9

@@ -5,17 +5,21 @@ Policies:
 ``halo`` (default): the roster prior (:mod:`halo_vrp.online.prior`) plus the network on the
 local subgraph. Before the mission every robot computes the same split of the square among the
 whole fleet from the published depots: the HALO allocator (the shipped ``default`` network,
-greedy) on a grid of virtual tasks, then a fixed number of min-max polish iterations. On board,
-when the robot hears radio neighbours, its local subgraph is itself, those neighbours and the
-known tasks any of them owns (or may take over, below); the ``online`` network splits it and
-the robot routes its share (SPEC section 4). Alone, it routes the tasks it knows in its own
-part (position -> share -> depot). It explores only its own part and waits at its depot with
-nothing to do. It takes another robot's task only when its own share is empty and that owner
-is overdue (``patience`` times the owner's expected route length has passed) or believed
-crashed (seen stopped away from its depot, or heard of), and explores the others' parts only
-after ``patience`` times the longest expected route (a crashed robot's part at once): that is
-how the tasks of a crashed robot, or of an owner that never learns of them, get done. A robot
-that crashes while waiting at its depot is not spotted; its part waits until it is overdue.
+greedy) on a grid of virtual tasks, then a fixed number of min-max polish iterations. A task's
+*holder* is the robot whose plan last held it, as far as the ego robot knows (plans travel in
+messages and are passed on, :attr:`RobotView.claims`), else its owner in the prior: a handover
+sticks after the robots part. Alone, a robot routes the tasks it holds (position -> share ->
+depot), plus others' tasks that lie on its way (cheapest insertion under ``on_the_way``).
+When it hears radio neighbours, its local subgraph is itself, those neighbours and the tasks
+any of them holds; the ``online`` network splits it (SPEC section 4) and the split is kept
+where it shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else
+each keeps what it holds. It explores only its own part and waits at its depot with nothing
+to do. It takes another robot's task only when its own share is empty and that holder is
+overdue (``patience`` times the owner's expected route length has passed) or believed crashed
+(seen stopped away from its depot, or heard of), and explores the others' parts only after
+``patience`` times the longest expected route (a crashed robot's part at once): that is how
+the tasks of a crashed robot, or of an owner that never learns of them, get done. A robot that
+crashes while waiting at its depot is not spotted; its part waits until it is overdue.
 ``halo-prior`` is the same without the radio split (the prior alone decides), ``roster`` that
 with the sweep construction in place of the network, so the network's part stays visible.
 
@@ -50,7 +54,7 @@ import torch
 from halo_vrp.errors import HaloError
 from halo_vrp.online.policies import RobotView, StandingOrders
 from halo_vrp.online.prior import roster_prior
-from halo_vrp.routing import NumbaRouter, Router
+from halo_vrp.routing import NumbaRouter, Router, route_allocation
 
 
 def _restrict(view: RobotView, rows: np.ndarray) -> RobotView:
@@ -88,6 +92,16 @@ class HaloOnline:
     patience
         With a prior: an owner is overdue after ``patience`` times its expected route length,
         and a robot explores beyond its own part after ``patience`` times the longest one.
+    radio_split
+        With a prior: the network splits the radio group's tasks (``halo``); ``False``: the
+        prior alone (``halo-prior``).
+    split_guard
+        Keep the network's split only where it shortens the group's longest known route
+        (:meth:`guarded_split`); ``False``: always keep it.
+    on_the_way
+        With a prior: the robot also takes tasks held by others whose cheapest insertion into
+        its route costs less than this many mean task spacings ``1 / sqrt(N)`` (they lie on
+        its way); 0 turns it off.
     idle_help
         Without a prior: a robot with an empty share routes every known outstanding task.
     router
@@ -100,6 +114,8 @@ class HaloOnline:
     weights: str = "online"
     patience: float = 1.3
     radio_split: bool = True
+    split_guard: bool = True
+    on_the_way: float = 0.5
     idle_help: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
@@ -149,6 +165,11 @@ class HaloOnline:
         k = len(view.task_ids)
         if len(view.neighbour_ids) == 0 or k == 0:
             return np.arange(k)
+        return np.flatnonzero(self.network_split(view) == 0)
+
+    def network_split(self, view: RobotView) -> np.ndarray:
+        """The network's allocation of the view's tasks, shape ``(k,)``: 0 is the ego robot,
+        ``1 + j`` its neighbour ``j``."""
         from halo_vrp.graph import build_graph
 
         model = _shipped_model(self.weights)
@@ -164,8 +185,30 @@ class HaloOnline:
                 r=math.inf,
                 k=model.config.knn,
             )
-            assign = model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
-        return np.flatnonzero(assign == 0)
+            return model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
+
+    def guarded_split(self, view: RobotView, owner: np.ndarray) -> np.ndarray:
+        """The network's split of the radio group's tasks if it shortens the group's longest
+        known route, else the prior's; shape ``(k,)`` as :meth:`network_split`.
+
+        ``owner``: shape ``(k,)``, each task's holder (see :meth:`share`). Tasks held outside
+        the group keep the network's choice in both. Every member computes the same from the same
+        knowledge, so the choice needs no extra message.
+        """
+        net = self.network_split(view)
+        group = np.concatenate([[view.robot], view.neighbour_ids])
+        member = group[None] == owner[:, None]  # (k, g)
+        kept = np.where(member.any(1), member.argmax(1), net)
+        starts = np.concatenate([view.position[None], view.neighbour_positions])
+        ends = np.concatenate([view.depot[None], view.neighbour_depots])
+        lengths, _ = route_allocation(
+            self.router,
+            np.broadcast_to(view.task_positions, (2, *view.task_positions.shape)),
+            np.stack([net, kept]),
+            np.broadcast_to(starts, (2, *starts.shape)),
+            np.broadcast_to(ends, (2, *ends.shape)),
+        )
+        return net if lengths[0].max() < lengths[1].max() - 1e-9 else kept
 
     def standing_orders(
         self, roster: np.ndarray, centres: np.ndarray, num_tasks: int
@@ -182,16 +225,32 @@ class HaloOnline:
         """Indices into ``view.task_ids`` the ego robot takes, shape ``(j,)``, ascending."""
         if self.prior is not None:
             prior = roster_prior(view.roster, view.num_tasks, self.prior)
-            owner = prior.owners(view.task_positions)
-            own = owner == view.robot
-            free = (self.patience * prior.lengths[owner] <= view.time) | np.isin(
-                owner, view.crashed
+            # a task's holder: the robot whose plan last held it (a handover sticks), else its
+            # owner in the prior
+            holder = prior.owners(view.task_positions)
+            if view.claims is not None:
+                holder = np.where(view.claims >= 0, view.claims, holder)
+            own = holder == view.robot
+            free = (self.patience * prior.lengths[holder] <= view.time) | np.isin(
+                holder, view.crashed
             )
             if self.radio_split and len(view.neighbour_ids):
                 # the local subgraph: the ego robot, the neighbours it hears, and the tasks any
-                # of them owns or may take over; the network splits it (SPEC section 4)
-                pool = np.flatnonzero(own | free | np.isin(owner, view.neighbour_ids))
-                return pool[self.network_share(_restrict(view, pool))]
+                # of them holds (or a crashed robot held); the network splits it (SPEC
+                # section 4). Overdue outsiders' tasks stay out: late in a mission every owner
+                # is overdue, and pooling them all pulls the group across the square.
+                group = np.concatenate([[view.robot], view.neighbour_ids])
+                pool = np.flatnonzero(np.isin(holder, group) | np.isin(holder, view.crashed))
+                mine = pool[:0]
+                if len(pool):
+                    local = _restrict(view, pool)
+                    split = (
+                        self.guarded_split(local, holder[pool])
+                        if self.split_guard
+                        else self.network_split(local)
+                    )
+                    mine = pool[split == 0]
+                return mine if len(mine) else np.flatnonzero(free & ~np.isin(holder, group))
             return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
         mine = self.network_share(view)
         if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
@@ -202,16 +261,38 @@ class HaloOnline:
         defer = ((other < own[:, None]) & (other < view.obs_radius)).any(axis=1)
         return mine[~defer]
 
-    def plan(self, view: RobotView) -> np.ndarray:
-        mine = self.share(view)
-        if len(mine) == 0 and self.idle_help and self.prior is None:
-            mine = np.arange(len(view.task_ids))
-        if len(mine) == 0:
-            return np.zeros(0, dtype=np.int64)
+    def _route(self, view: RobotView, mine: np.ndarray) -> np.ndarray:
+        """``mine`` (indices into the view's tasks) in the router's visiting order."""
         order, _ = self.router.route(
             view.position[None],
             view.depot[None],
             view.task_positions[mine][None],
             np.array([len(mine)]),
         )
-        return view.task_ids[mine[order[0, : len(mine)]]]
+        return mine[order[0, : len(mine)]]
+
+    def plan(self, view: RobotView) -> np.ndarray:
+        mine = self.share(view)
+        if len(mine) == 0 and self.idle_help and self.prior is None:
+            mine = np.arange(len(view.task_ids))
+        if len(mine) == 0:
+            return np.zeros(0, dtype=np.int64)
+        route = self._route(view, mine)
+        if self.prior is not None and self.on_the_way > 0 and len(mine) < len(view.task_ids):
+            # others' tasks that lie on the way: cheapest insertion into the route
+            path = np.concatenate(
+                [view.position[None], view.task_positions[route], view.depot[None]]
+            )
+            a, b = path[:-1], path[1:]  # (L+1, 2) legs
+            rest = np.setdiff1d(np.arange(len(view.task_ids)), mine)
+            x = view.task_positions[rest][:, None]  # (q, 1, 2)
+            cost = (
+                np.hypot(*(x - a).transpose(2, 0, 1))
+                + np.hypot(*(x - b).transpose(2, 0, 1))
+                - np.hypot(*(b - a).T)
+            ).min(axis=1)
+            # in units of the mean task spacing, so the rule scales with the task count
+            extra = rest[cost < self.on_the_way / math.sqrt(max(view.num_tasks, 1))]
+            if len(extra):
+                route = self._route(view, np.concatenate([mine, extra]))
+        return view.task_ids[route]

@@ -49,6 +49,16 @@ class RobotView:
         home: the fleet's roster is known before the mission.
     obs_radius, comm_radius
         ``r`` and ``tau`` of the mission.
+    roster
+        Shape ``(M, 2)``: every robot's depot (published before the mission).
+    num_tasks
+        ``N`` of the mission.
+    crashed
+        Robots the ego robot believes crashed (seen or heard of), int64.
+    claims
+        Shape ``(k,)``, int64: for each task, the robot whose plan last held it as far as the
+        ego robot knows (its own plans, and others' plans heard directly or passed on), ``-1``
+        for none.
     """
 
     time: float
@@ -69,6 +79,7 @@ class RobotView:
     roster: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     num_tasks: int = 0
     crashed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    claims: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -176,6 +176,10 @@ class World:
         self.known = np.zeros((m, n), dtype=bool)
         self.known_done = np.zeros((m, n), dtype=bool)
         self.planned_for = np.zeros((m, n), dtype=bool)
+        # who robot i last heard had a task in its plan, and when: plans are claims, the newest
+        # one known wins, and messages carry them on (RobotView.claims)
+        self.claim_by = np.full((m, n), -1, dtype=np.int64)
+        self.claim_t = np.full((m, n), -np.inf)
         self.coverage = np.full((m, len(self.grid)), -np.inf)
         self.sweep_start = np.zeros(m)
         self.going_home = np.zeros(m, dtype=bool)
@@ -280,6 +284,7 @@ class World:
         # everyone sends what it knew before the exchange: the result is order-free
         known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
         crashed = self.known_crashed[src].copy()
+        claim_by, claim_t = self.claim_by[src].copy(), self.claim_t[src].copy()
         plans = [tuple(self.plans[s]) for s in src]
         for k, (s, d) in enumerate(zip(src, dst, strict=True)):
             heard[d].append(int(s))
@@ -292,6 +297,9 @@ class World:
             if (crashed[k] & ~self.known_crashed[d]).any():
                 self.known_crashed[d] |= crashed[k]
                 self._news(d, self.t)
+            newer = claim_t[k] > self.claim_t[d]
+            self.claim_by[d, newer] = claim_by[k, newer]
+            self.claim_t[d, newer] = claim_t[k, newer]
             self._sent_plans[(int(s), int(d))] = plans[k]
         return heard
 
@@ -338,6 +346,7 @@ class World:
             roster=self.depots,
             num_tasks=self.config.num_tasks,
             crashed=np.flatnonzero(self.known_crashed[i]),
+            claims=self.claim_by[i, ids],
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
@@ -379,6 +388,8 @@ class World:
                 raise HaloError(f"policy {self.policy.name!r} planned tasks robot {i} cannot do")
             self.plans[i] = plan.tolist()
             self.planned_for[i] = outstanding[i]
+            self.claim_by[i, plan] = i
+            self.claim_t[i, plan] = self.t
             self.heard_sig[i] = sig
 
     def _leave_home(self, i: int) -> None:
