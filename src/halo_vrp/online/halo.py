@@ -39,7 +39,14 @@ the radio split (network) 1.285 / 1.519. Choices inside the prior policies, same
 helping overdue owners while still busy made hidden 50 % worse (1.845 vs 1.696); patrolling
 one's own part instead of waiting at the depot made both worse (1.513 / 1.697 at hidden 0 /
 50 %); patience 1.0 hurt without faults (1.549) but lowered the makespan with 20 % crashes
-and 30 % loss (2.48 vs 2.75), patience 2.0 raised it (3.54).
+and 30 % loss (2.48 vs 2.75), patience 2.0 raised it (3.54). Session 4, same seeds, hidden 0
+(completion / makespan): ``halo-prior`` 1.248 / 1.495; ``halo`` with the unguarded, transient
+split 1.305 / 1.572, guarded 1.274 / 1.531, guarded with sticky handovers 1.253 / 1.502, and
+with tasks on the way 1.221 / 1.468 (``halo-prior`` with both 1.238 / 1.479); hidden 50 %
+makespan 1.714 for ``halo``, 1.719 for ``halo-prior`` (1.753 before). An on-the-way threshold
+fixed at 0.05 instead of half a task spacing ruined (100, 1000) (completion 0.71 vs 0.42 on
+seed 1000: the parts are small there). Waiting at one's part's centroid when fewer tasks are
+known there than its area share predicts made hidden 50 % worse (1.780 vs 1.753).
 """
 
 from __future__ import annotations
