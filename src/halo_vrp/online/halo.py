@@ -194,17 +194,17 @@ class HaloOnline:
             )
             return model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
 
-    def guarded_split(self, view: RobotView, owner: np.ndarray) -> np.ndarray:
+    def guarded_split(self, view: RobotView, holder: np.ndarray) -> np.ndarray:
         """The network's split of the radio group's tasks if it shortens the group's longest
-        known route, else the prior's; shape ``(k,)`` as :meth:`network_split`.
+        known route, else each task to its holder; shape ``(k,)`` as :meth:`network_split`.
 
-        ``owner``: shape ``(k,)``, each task's holder (see :meth:`share`). Tasks held outside
-        the group keep the network's choice in both. Every member computes the same from the same
-        knowledge, so the choice needs no extra message.
+        ``holder``: shape ``(k,)``, each task's holder (see :meth:`share`). Tasks held outside
+        the group keep the network's choice in both. Every member computes the same from the
+        same knowledge, so the choice needs no extra message.
         """
         net = self.network_split(view)
         group = np.concatenate([[view.robot], view.neighbour_ids])
-        member = group[None] == owner[:, None]  # (k, g)
+        member = group[None] == holder[:, None]  # (k, g)
         kept = np.where(member.any(1), member.argmax(1), net)
         starts = np.concatenate([view.position[None], view.neighbour_positions])
         ends = np.concatenate([view.depot[None], view.neighbour_depots])
