@@ -22,6 +22,8 @@ def _error_line(capsys) -> str:
         (["solve", "{data}/bad_depot.vrp"], "unknown depot id"),
         (["solve", "{data}/malformed.tsp", "--robots", "2"], "non-numeric"),
         (["solve", "{data}/square.tsp"], "VEHICLES"),
+        (["solve", "--balance", "4", "--samples", "8"], "balanced"),
+        (["solve", "--balance", "-1"], "non-negative"),
     ],
 )
 def test_bad_input_gives_one_error_line(tmp_path, data_dir, capsys, args, message):
@@ -108,6 +110,13 @@ def test_default_solve_uses_shipped_model(tmp_path):
     assert data["method"] == "halo-greedy"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     assert (tmp_path / "default_n100_m10.png").exists()
+
+
+def test_balanced_solve_visits_every_task_once(tmp_path):
+    assert main(["solve", "--balance", "3", "--output-dir", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+    assert data["method"] == "halo-balance"
+    assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
 
 
 @pytest.mark.parametrize("policy", ["halo", "oracle"])

@@ -141,3 +141,18 @@ def test_prior_alone_is_nearest_anchor():
     assert agree > 0.95
     with pytest.raises(HaloError):
         ModelConfig(prior=1.0)  # needs a symmetry breaker
+
+
+def test_anchor_shift_turns_anchors():
+    from halo_vrp.model import robot_anchors
+
+    _, tasks = _batch(7, b=2, m=4, n=40)
+    depot = torch.full((2, 4, 2), 0.5)
+    g = build_graph(depot, depot, tasks)
+    torch.manual_seed(0)
+    net = HaloNet(ModelConfig.named("default")).eval()
+    half = torch.full((2,), 0.5)
+    assert torch.equal(net(g), net(g, half))  # 1/2 is what training uses
+    turned = robot_anchors(g, "mass", torch.tensor([0.0, 0.9]))
+    base = robot_anchors(g, "mass")
+    assert not torch.allclose(turned, base)

@@ -62,3 +62,48 @@ def test_one_robot_and_empty():
 def test_bad_decode():
     with pytest.raises(HaloError):
         allocate(_net(), generate(5, 2), decode="beam")
+
+
+@pytest.mark.parametrize("depot", ["centre", "per-robot"])
+def test_balanced_valid_deterministic_and_not_worse_than_greedy(depot):
+    inst = generate(60, 5, seed=5, depot=depot)
+    net = _net()
+    greedy = allocate(net, inst, router=ROUTER)
+    a = allocate(net, inst, decode="balance", rounds=4, turns=3, router=ROUTER)
+    b = allocate(net, inst, decode="balance", rounds=4, turns=3, router=ROUTER)
+    a.validate()
+    assert a.method == "halo-balance"
+    # turn 0, round 0 is the greedy allocation, and the best allocation tried is kept
+    assert a.makespan() <= greedy.makespan() + 1e-12
+    assert all(np.array_equal(x, y) for x, y in zip(a.routes, b.routes, strict=True))
+
+
+def test_balanced_prices_move_tasks_off_the_long_route():
+    from halo_vrp.policy import balanced_assignments
+
+    # most tasks prefer robot 0, and a route's length is its task count
+    n, m = 30, 3
+    scores = np.random.default_rng(0).normal(size=(1, n, m))
+    scores[..., 0] += 2.0
+    logp = scores - np.log(np.exp(scores).sum(-1, keepdims=True))
+
+    def counts(assign):
+        return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
+
+    tried, lengths = balanced_assignments(logp, counts, rounds=8, step=1.0, decay=0.9)
+    assert tried.shape == (8, n) and lengths.shape == (8, m)
+    np.testing.assert_array_equal(tried[0], logp[0].argmax(-1))  # round 0: the plain argmax
+    assert lengths[0, 0] > 2 * n / 3
+    assert lengths[-1].max() <= n / 3 + 1  # the prices even the counts out
+    np.testing.assert_array_equal(lengths, counts(tried))
+
+
+def test_balanced_bad_arguments():
+    from halo_vrp.solve import SolveOptions
+
+    with pytest.raises(HaloError):
+        allocate(_net(), generate(5, 2), decode="balance", rounds=0)
+    with pytest.raises(HaloError):
+        SolveOptions(balance=-1)
+    with pytest.raises(HaloError):
+        SolveOptions(balance=4, samples=8)

@@ -68,6 +68,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             seed=args.seed,
             samples=args.samples,
             model=args.model,
+            balance=args.balance,
         )
         io.write_json(out / f"{inst.name}.json", sol)
         if args.sol:
@@ -241,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
     p.add_argument("--samples", type=_positive_int, default=1, help="halo: best of K samples")
+    p.add_argument(
+        "--balance", type=int, default=0, metavar="R", help="halo: R rounds of balanced decoding"
+    )
     p.add_argument("--model", default="default", help="halo: default, paper, online or a .pt")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output-dir", required=True)

@@ -285,8 +285,13 @@ def _angle(v: torch.Tensor) -> torch.Tensor:
     return torch.remainder(torch.atan2(v[..., 1], v[..., 0]), 2 * math.pi)
 
 
-def robot_anchors(g: GraphBatch, mode: str) -> torch.Tensor:
-    """Symmetry-breaking angle ``phi`` of each robot, shape ``(B, M)`` (see ModelConfig)."""
+def robot_anchors(g: GraphBatch, mode: str, shift: torch.Tensor | None = None) -> torch.Tensor:
+    """Symmetry-breaking angle ``phi`` of each robot, shape ``(B, M)`` (see ModelConfig).
+
+    ``shift`` (B,) in ``[0, 1)`` replaces the ``1/2`` of ``(rank_i + 1/2) / M``: it turns every
+    anchor by the same fraction of a sector (of the task mass, for ``mass``), the way a sweep
+    tries several starting angles. Training always uses ``1/2``.
+    """
     rmask, tmask = g.robot_mask, g.task_mask
     m_real = rmask.sum(1, keepdim=True).clamp(min=1)
     centre = (g.robot_xy * rmask[..., None]).sum(1, keepdim=True) / m_real[..., None]
@@ -296,7 +301,8 @@ def robot_anchors(g: GraphBatch, mode: str) -> torch.Tensor:
     m = key.shape[1]
     order = torch.argsort(key + torch.arange(m) * 1e-7, dim=1, stable=True)
     rank = torch.argsort(order, dim=1).float()
-    q = (rank + 0.5) / m_real
+    off_q = 0.5 if shift is None else shift.to(rank.dtype)[:, None]
+    q = (rank + off_q) / m_real
     if mode == "index":
         return 2 * math.pi * q
     theta = torch.where(tmask, _angle(g.task_xy - centre), 10.0)
@@ -349,8 +355,11 @@ class HaloNet(nn.Module):
             -1,
         )
 
-    def features(self, g: GraphBatch):
-        """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ..."""
+    def features(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None):
+        """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ...
+
+        ``anchor_shift`` (B,): see :func:`robot_anchors`.
+        """
         cfg = self.config
         rmask, tmask = g.robot_mask, g.task_mask
         x_t = [g.task_xy]
@@ -359,7 +368,7 @@ class HaloNet(nn.Module):
         eye = torch.eye(rmask.shape[1], dtype=torch.bool)[None] & rmask[:, :, None]
         phi = None
         if cfg.symmetry != "none":
-            phi = robot_anchors(g, cfg.symmetry)
+            phi = robot_anchors(g, cfg.symmetry, anchor_shift)
             x_r.append(torch.stack([phi.cos(), phi.sin()], -1))
         tr_edge = None
         if cfg.relative:
@@ -392,8 +401,9 @@ class HaloNet(nn.Module):
         x_r = torch.cat(x_r, -1) * rmask[..., None]
         return x_t, x_r, rr_adj, rr_edge, tr_edge, phi
 
-    def forward(self, g: GraphBatch) -> torch.Tensor:
-        x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g)
+    def forward(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None) -> torch.Tensor:
+        """``log P`` (B, N, M); ``anchor_shift`` (B,) turns the symmetry breaker's anchors."""
+        x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g, anchor_shift)
         h_t, h_r = self.embed_t(x_t), self.embed_r(x_r)
         for layer in self.layers:
             h_t, h_r = layer(h_t, h_r, g, rr_adj, rr_edge, tr_edge)

@@ -1,9 +1,18 @@
-"""From the network's allocation to a :class:`~halo_vrp.Solution`: greedy or best of K samples.
+"""From the network's allocation to a :class:`~halo_vrp.Solution`: greedy, sampled or balanced.
 
 The allocation is decoded from ``log P`` (B, N, M) of :class:`~halo_vrp.model.HaloNet`, and
 every robot's share is routed by :func:`~halo_vrp.routing.base.route_allocation` (the numba
 router unless another is given). No polish here: the min-max polish of the baselines is a
 separate step, so the network's own contribution stays visible.
+
+Balanced decoding reads the network's scores as the cost of an assignment problem whose
+min-max side condition (equal route lengths) is relaxed with one price per robot: each round
+takes ``argmax_i (log P_ji + b_i)``, routes it, and lowers the price of the robots whose routes
+came out long (a subgradient step on the dual, ``b_i -= s_t (L_i - mean L) / mean L``). The
+network decides the shape of every robot's region; the prices only move the borders. It does
+this for a few turns of the anchors at once (like a sweep's starting angles), the first of them
+the greedy one, and keeps the allocation of least makespan seen, so it is never worse than
+greedy.
 """
 
 from __future__ import annotations
@@ -21,7 +30,11 @@ from halo_vrp.model import HaloNet
 from halo_vrp.routing.base import Router, route_allocation
 from halo_vrp.solution import Solution
 
-DECODES = ("greedy", "sample")
+DECODES = ("greedy", "sample", "balance")
+BALANCE_ROUNDS = 12  # defaults of balanced decoding, chosen on generated instances (seeds 0-31)
+BALANCE_TURNS = 4
+BALANCE_STEP = 8.0
+BALANCE_DECAY = 0.9
 
 
 def default_router() -> Router:
@@ -31,13 +44,54 @@ def default_router() -> Router:
     return get_router("numba")
 
 
-def offline_log_probs(model: HaloNet, tasks, starts, ends) -> torch.Tensor:
+def offline_log_probs(model: HaloNet, tasks, starts, ends, anchor_shift=None) -> torch.Tensor:
     """``log P`` (B, N, M) for offline instances: one graph each, infinite radii.
 
-    ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units.
+    ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units; ``anchor_shift``
+    (B,) turns the anchors (:func:`halo_vrp.model.robot_anchors`).
     """
     g = build_graph(starts, ends, tasks, tau=math.inf, r=math.inf, k=model.config.knn)
-    return model(g)
+    return model(g, anchor_shift)
+
+
+def balanced_assignments(
+    logp: np.ndarray,
+    route_lengths,
+    rounds: int = BALANCE_ROUNDS,
+    step: float = BALANCE_STEP,
+    decay: float = BALANCE_DECAY,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Price-balanced argmax allocations of ``T`` score tables of one instance.
+
+    Parameters
+    ----------
+    logp
+        ``(T, N, M)`` log-probabilities (``-inf`` where a robot may not take a task).
+    route_lengths
+        ``assign (T, N) -> lengths (T, M)``: routes a batch of allocations.
+    rounds, step, decay
+        Round ``t`` moves the prices by ``step * decay**t`` times each robot's relative
+        excess length.
+
+    Returns
+    -------
+    assign
+        ``(rounds * T, N)``: every allocation tried, round by round (the first ``T`` are the
+        plain argmax).
+    lengths
+        ``(rounds * T, M)``: their route lengths.
+    """
+    t, _, m = logp.shape
+    prices = np.zeros((t, 1, m))
+    tried, lengths = [], []
+    for k in range(rounds):
+        assign = np.argmax(logp + prices, axis=-1)
+        length = route_lengths(assign)
+        tried.append(assign)
+        lengths.append(length)
+        mean = np.maximum(length.mean(axis=1, keepdims=True), 1e-12)
+        prices -= (step * decay**k * (length - mean) / mean)[:, None, :]
+    return np.concatenate(tried), np.concatenate(lengths)
 
 
 def sample_assignments(
@@ -75,6 +129,8 @@ def allocate(
     samples: int = 8,
     seed: int = 0,
     router: Router | None = None,
+    rounds: int = BALANCE_ROUNDS,
+    turns: int = BALANCE_TURNS,
 ) -> Solution:
     """Allocate and route one instance.
 
@@ -87,6 +143,9 @@ def allocate(
         makespan) of ``samples`` allocations sampled from ``P`` and the greedy one.
     samples
         ``K`` for ``decode="sample"``.
+    rounds, turns
+        ``decode="balance"``: price rounds, and anchor turns tried side by side (one when the
+        model has no symmetry breaker); ``rounds * turns`` allocations are routed in all.
     seed
         Seeds the sampling; same seed, same solution.
     router
@@ -101,8 +160,10 @@ def allocate(
         raise HaloError(f"unknown decode {decode!r}; choose from {DECODES}")
     if decode == "sample" and samples < 1:
         raise HaloError(f"samples must be at least 1, got {samples}")
+    if decode == "balance" and (rounds < 1 or turns < 1):
+        raise HaloError(f"rounds and turns must be at least 1, got {rounds} and {turns}")
     router = router or default_router()
-    method = "halo-greedy" if decode == "greedy" else f"halo-best{samples}"
+    method = {"greedy": "halo-greedy", "sample": f"halo-best{samples}"}.get(decode, "halo-balance")
     t0 = time.perf_counter()
     m = instance.num_robots
     if instance.num_tasks == 0:
@@ -111,6 +172,8 @@ def allocate(
     tasks = instance.tasks[None]
     starts, ends = instance.robot_starts[None], instance.robot_depots[None]
     model.eval()
+    if decode == "balance":
+        return _allocate_balanced(model, instance, router, rounds, turns, seed, t0)
     logp = offline_log_probs(model, tasks, starts, ends)  # (1, N, M)
     assign = logp.argmax(-1)  # (1, N)
     if decode == "sample":
@@ -128,3 +191,26 @@ def allocate(
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: greedy wins ties
     runtime = time.perf_counter() - t0
     return Solution(instance, routes[best], method, runtime, seed)
+
+
+def _allocate_balanced(model, instance, router, rounds, turns, seed, t0) -> Solution:
+    """``allocate(decode="balance")``: see the module docstring."""
+    if model.config.symmetry == "none":
+        turns = 1  # the anchors do not exist: every turn would give the same scores
+    shift = torch.remainder(0.5 + torch.arange(turns) / turns, 1.0)  # turn 0 is the greedy one
+    tasks = np.repeat(instance.tasks[None], turns, 0)
+    starts = np.repeat(instance.robot_starts[None], turns, 0)
+    ends = np.repeat(instance.robot_depots[None], turns, 0)
+    logp = offline_log_probs(model, tasks, starts, ends, shift).numpy()  # (T, N, M)
+    routes_of: dict[int, list] = {}
+
+    def route_lengths(assign: np.ndarray) -> np.ndarray:
+        lengths, routes = route_allocation(router, tasks, assign, starts, ends)
+        base = len(routes_of)
+        routes_of.update({base + i: r for i, r in enumerate(routes)})
+        return lengths
+
+    _, lengths = balanced_assignments(logp, route_lengths, rounds)
+    best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the greedy one wins ties
+    runtime = time.perf_counter() - t0
+    return Solution(instance, routes_of[best], "halo-balance", runtime, seed)

@@ -26,18 +26,26 @@ class SolveOptions:
         HALO: 1 for greedy decoding, ``K > 1`` for the best of greedy and ``K`` samples.
     model
         HALO weights: a shipped name (``default``, ``paper``) or a checkpoint path.
+    balance
+        HALO: 0 for greedy (or sampled) decoding, ``R > 0`` for ``R`` rounds of balanced
+        decoding (:mod:`halo_vrp.policy`); not together with ``samples > 1``.
     """
 
     time_limit_s: float = 10.0
     seed: int = 0
     samples: int = 1
     model: str = "default"
+    balance: int = 0
 
     def __post_init__(self) -> None:
         if not self.time_limit_s > 0:
             raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
         if self.samples < 1:
             raise HaloError(f"samples must be at least 1, got {self.samples}")
+        if self.balance < 0:
+            raise HaloError(f"balance rounds must be non-negative, got {self.balance}")
+        if self.balance and self.samples > 1:
+            raise HaloError("choose sampled (samples > 1) or balanced (balance > 0) decoding")
 
 
 def _ortools(instance: Instance, opts: SolveOptions) -> Solution:
@@ -72,6 +80,8 @@ def _halo(instance: Instance, opts: SolveOptions) -> Solution:
     from halo_vrp.policy import allocate
 
     model = halo_model(opts.model)
+    if opts.balance:
+        return allocate(model, instance, decode="balance", rounds=opts.balance, seed=opts.seed)
     decode = "greedy" if opts.samples == 1 else "sample"
     return allocate(model, instance, decode=decode, samples=opts.samples, seed=opts.seed)
 

@@ -25,6 +25,7 @@ class MethodRow:
     polish_s: float = 0.0  # -1: polish_budget(n)
     samples: int = 1
     model: str = "default"
+    balance: int = 0
 
 
 def polish_budget(num_tasks: int) -> float:
@@ -43,6 +44,8 @@ ROWS = {
     "halo-x8": MethodRow("halo", samples=8),
     "halo+polish": MethodRow("halo", polish_s=-1.0),
     "halo-x8+polish": MethodRow("halo", samples=8, polish_s=-1.0),
+    "halo-balance": MethodRow("halo", balance=12),
+    "halo-balance+polish": MethodRow("halo", balance=12, polish_s=-1.0),
 }
 DEFAULT_ROWS = (
     "ortools-1s",
@@ -51,6 +54,7 @@ DEFAULT_ROWS = (
     "halo-paper",
     "halo",
     "halo-x8",
+    "halo-balance",
     "halo+polish",
     "halo-x8+polish",
 )
@@ -101,6 +105,7 @@ def run_offline(
                             seed=seed,
                             samples=row.samples,
                             model=row.model,
+                            balance=row.balance,
                         )
                     except HaloError as exc:  # e.g. OR-Tools without a solution in time
                         record["failed"] = str(exc)
