@@ -140,7 +140,8 @@ def allocate(
         A trained :class:`HaloNet` (e.g. :func:`halo_vrp.model.load_default_model`).
     decode
         ``greedy``: each task to its most probable robot; ``sample``: the best (least
-        makespan) of ``samples`` allocations sampled from ``P`` and the greedy one.
+        makespan) of ``samples`` allocations sampled from ``P`` and the greedy one;
+        ``balance``: the best of the price-balanced allocations (module docstring).
     samples
         ``K`` for ``decode="sample"``.
     rounds, turns
