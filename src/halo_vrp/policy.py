@@ -174,7 +174,7 @@ def allocate(
     starts, ends = instance.robot_starts[None], instance.robot_depots[None]
     model.eval()
     if decode == "balance":
-        return _allocate_balanced(model, instance, router, rounds, turns, seed, t0)
+        return _allocate_balanced(model, instance, router, rounds, turns, seed, t0, method)
     logp = offline_log_probs(model, tasks, starts, ends)  # (1, N, M)
     assign = logp.argmax(-1)  # (1, N)
     if decode == "sample":
@@ -194,7 +194,7 @@ def allocate(
     return Solution(instance, routes[best], method, runtime, seed)
 
 
-def _allocate_balanced(model, instance, router, rounds, turns, seed, t0) -> Solution:
+def _allocate_balanced(model, instance, router, rounds, turns, seed, t0, method) -> Solution:
     """``allocate(decode="balance")``: see the module docstring."""
     if model.config.symmetry == "none":
         turns = 1  # the anchors do not exist: every turn would give the same scores
@@ -203,15 +203,14 @@ def _allocate_balanced(model, instance, router, rounds, turns, seed, t0) -> Solu
     starts = np.repeat(instance.robot_starts[None], turns, 0)
     ends = np.repeat(instance.robot_depots[None], turns, 0)
     logp = offline_log_probs(model, tasks, starts, ends, shift).numpy()  # (T, N, M)
-    routes_of: dict[int, list] = {}
+    routes_tried: list[list[np.ndarray]] = []  # in the order of balanced_assignments' rows
 
     def route_lengths(assign: np.ndarray) -> np.ndarray:
         lengths, routes = route_allocation(router, tasks, assign, starts, ends)
-        base = len(routes_of)
-        routes_of.update({base + i: r for i, r in enumerate(routes)})
+        routes_tried.extend(routes)
         return lengths
 
     _, lengths = balanced_assignments(logp, route_lengths, rounds)
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the greedy one wins ties
     runtime = time.perf_counter() - t0
-    return Solution(instance, routes_of[best], "halo-balance", runtime, seed)
+    return Solution(instance, routes_tried[best], method, runtime, seed)
