@@ -15,7 +15,8 @@ from pathlib import Path
 from halo_vrp.train import TrainConfig, train
 
 cfg = TrainConfig(model="${MODEL:-default}", steps=${STEPS}, batch_size=16, samples=8,
-                  baseline="${BASELINE:-instance}",
+                  baseline="${BASELINE:-instance}", robots_choices=${ROBOTS:-(5, 10)},
+                  single_random=${SINGLE_RANDOM:-0.5},
                   lr=1e-3, lr_final=0.1, val_every=100, ckpt_every=500, threads=${THREADS:-1})
 print(train(cfg, Path("$OUT"), resume=${RESUME}, progress=True))
 PY

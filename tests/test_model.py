@@ -156,3 +156,41 @@ def test_anchor_shift_turns_anchors():
     turned = robot_anchors(g, "mass", torch.tensor([0.0, 0.9]))
     base = robot_anchors(g, "mass")
     assert not torch.allclose(turned, base)
+
+
+def test_cost_anchors_equal_mass_anchors_when_every_task_costs_the_same():
+    from halo_vrp.model import robot_anchors
+
+    # 36 tasks evenly on a circle around the depot: equal spacing and radius, so equal weights
+    angle = 2 * math.pi * (torch.arange(36) + 0.25) / 36
+    tasks = (0.5 + 0.3 * torch.stack([angle.cos(), angle.sin()], -1))[None]
+    depot = torch.full((1, 6, 2), 0.5)
+    g = build_graph(depot, depot, tasks)
+    assert torch.allclose(robot_anchors(g, "cost"), robot_anchors(g, "mass"))
+
+
+def test_cost_anchors_give_far_tasks_more_robots():
+    from halo_vrp.model import robot_anchors
+
+    # half the tasks near the depot (left), half far from it (right): a robot's sector on the
+    # far side should hold fewer tasks, so more anchors point there than with equal counts
+    gen = torch.Generator().manual_seed(3)
+    near = 0.5 + torch.stack(
+        [-0.05 - 0.05 * torch.rand(50, generator=gen), 0.1 * (torch.rand(50, generator=gen) - 0.5)],
+        -1,
+    )
+    far = 0.5 + torch.stack(
+        [0.35 + 0.1 * torch.rand(50, generator=gen), 0.1 * (torch.rand(50, generator=gen) - 0.5)],
+        -1,
+    )
+    tasks = torch.cat([near, far])[None]
+    depot = torch.full((1, 8, 2), 0.5)
+    g = build_graph(depot, depot, tasks)
+
+    def towards_far(mode):
+        phi = robot_anchors(g, mode)
+        return int((torch.cos(phi) > 0).sum())
+
+    assert towards_far("cost") > towards_far("mass")
+    phi = robot_anchors(g, "cost")
+    assert phi.shape == (1, 8) and torch.isfinite(phi).all()

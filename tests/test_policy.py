@@ -107,3 +107,11 @@ def test_balanced_bad_arguments():
         SolveOptions(balance=-1)
     with pytest.raises(HaloError):
         SolveOptions(balance=4, samples=8)
+
+
+def test_bench_balance_rows_use_the_default_rounds():
+    from halo_vrp.bench.offline import ROWS
+    from halo_vrp.policy import BALANCE_ROUNDS
+
+    assert ROWS["halo-balance"].balance == BALANCE_ROUNDS
+    assert ROWS["halo-balance+polish"].balance == BALANCE_ROUNDS

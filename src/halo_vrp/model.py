@@ -20,12 +20,13 @@ Forward pass (SPEC section 3; the paper's Methods section)::
 Two named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
 ``default`` changes it where measurements (issue 3, ``benchmarks/results/ablation.md``) showed
 it falls short. With one depot the paper's robots are identical inputs and its policy is
-exactly uniform; the default gives each robot an anchor angle (the task-mass quantile
-symmetry breaker), per-instance relative features, dynamic multi-head attention, an attention
-robot-robot channel, two layers, a pairwise geometric compatibility term, and a learnable
-angular prior that starts the policy at "each task to the robot of the nearest anchor" (an
-equal-count sweep), with the learned scores bounded by ``C = 3`` so that training refines the
-sector borders rather than drifting away from them.
+exactly uniform; the default gives each robot an anchor angle (a quantile of the task angles
+weighted by each task's estimated route cost, the symmetry breaker), per-instance relative
+features, dynamic multi-head attention, an attention robot-robot channel, two layers, a
+pairwise geometric compatibility term, and a learnable angular prior that starts the policy at
+"each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
+learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
+drifting away from them.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ FORMAT = "halo_vrp.model"
 FORMAT_VERSION = 1
 ATTENTIONS = ("gat", "gatv2")
 ROBOT_CHANNELS = ("gin", "attention")
-SYMMETRIES = ("none", "index", "mass")
+SYMMETRIES = ("none", "index", "mass", "cost")
 
 
 @dataclass(frozen=True)
@@ -72,9 +73,12 @@ class ModelConfig:
         Robot symmetry breaker, an angle ``phi_i`` fed as ``(cos, sin)``. ``none`` (the paper);
         ``index``: ``phi_i = 2 pi (rank_i + 1/2) / M``; ``mass``: ``phi_i`` is the
         ``(rank_i + 1/2) / M`` quantile of the task angles around the fleet centroid, so the
-        anchors split the task mass equally for every instance. ``rank_i`` orders robots by
-        their angle around the fleet centroid, then by index (robots at one depot: by index).
-        Both work for any fleet size.
+        anchors split the task mass equally for every instance; ``cost``: the same quantile
+        of the task angles weighted by each task's estimated share of a route (its mean
+        distance to its two nearest tasks plus ``2 M / N`` times its distance from the fleet
+        centroid, the sweep's estimate), so sectors reaching far carry fewer tasks.
+        ``rank_i`` orders robots by their angle around the fleet centroid, then by index
+        (robots at one depot: by index). All work for any fleet size.
     relative
         Per-instance features: robots get their offset from the fleet centroid, the offset of
         the task centroid from them and ``1 / M``; tasks get ``(cos, sin, radius)`` around the
@@ -127,7 +131,7 @@ class ModelConfig:
             if value not in allowed:
                 raise HaloError(f"unknown {name} {value!r}; choose from {allowed}")
         if (self.pair or self.prior) and self.symmetry == "none":
-            raise HaloError("pair and prior need a symmetry breaker (symmetry 'index' or 'mass')")
+            raise HaloError("pair and prior need a symmetry breaker (symmetry index, mass or cost)")
         if self.prior < 0:
             raise HaloError(f"prior must be non-negative, got {self.prior}")
         if self.clip < 0 or self.knn < 0:
@@ -156,7 +160,7 @@ PRESETS = {
         heads=4,
         attention="gatv2",
         robot_channel="attention",
-        symmetry="mass",
+        symmetry="cost",
         relative=True,
         ffn=True,
         pair=True,
@@ -306,13 +310,40 @@ def robot_anchors(g: GraphBatch, mode: str, shift: torch.Tensor | None = None) -
     if mode == "index":
         return 2 * math.pi * q
     theta = torch.where(tmask, _angle(g.task_xy - centre), 10.0)
-    theta, _ = torch.sort(theta, dim=1)
+    theta, by_angle = torch.sort(theta, dim=1)
     n_real = tmask.sum(1, keepdim=True)
-    idx = (q * n_real).floor().long().clamp(max=(n_real - 1).clamp(min=0))
     if theta.shape[1] == 0:
         return 2 * math.pi * q
+    if mode == "cost":
+        weight = torch.gather(_route_share(g, centre), 1, by_angle)  # (B, N), padding 0
+        mid = weight.cumsum(1) - 0.5 * weight  # a task sits where its middle falls
+        frac = mid / weight.sum(1, keepdim=True).clamp(min=1e-12)
+        idx = torch.searchsorted(frac.contiguous(), q.contiguous())
+    else:
+        idx = (q * n_real).floor().long()
+    idx = idx.clamp(max=(n_real - 1).clamp(min=0))
     phi = torch.gather(theta, 1, idx.clamp(min=0))
     return torch.where(n_real > 0, phi, 2 * math.pi * q)
+
+
+def _route_share(g: GraphBatch, centre: torch.Tensor) -> torch.Tensor:
+    """Each task's estimated share of a route, shape ``(B, N)``, 0 for padding.
+
+    The sweep construction's estimate (:mod:`halo_vrp.baselines.sweep`): the mean distance to
+    the two nearest tasks (the cost of visiting it among its neighbours) plus ``2 M / N`` times
+    its distance from ``centre`` (B, 1, 2) (its share of the trip out and back).
+    """
+    tmask = g.task_mask
+    n = tmask.shape[1]
+    n_real = tmask.sum(1, keepdim=True).clamp(min=1)
+    m_real = g.robot_mask.sum(1, keepdim=True).clamp(min=1)
+    far = ~(tmask[:, None, :] & tmask[:, :, None]) | torch.eye(n, dtype=torch.bool)[None]
+    d = torch.cdist(g.task_xy, g.task_xy).masked_fill(far, math.inf)
+    near = d.topk(min(2, n), dim=-1, largest=False).values  # (B, N, <=2)
+    spacing = torch.where(near.isfinite(), near, 0.0).sum(-1) / near.isfinite().sum(-1).clamp(min=1)
+    radial = (g.task_xy - centre).norm(dim=-1)
+    share = spacing + 2.0 * radial * m_real / n_real + 1e-9
+    return torch.where(tmask, share, 0.0)
 
 
 class HaloNet(nn.Module):

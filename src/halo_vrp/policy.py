@@ -31,7 +31,9 @@ from halo_vrp.routing.base import Router, route_allocation
 from halo_vrp.solution import Solution
 
 DECODES = ("greedy", "sample", "balance")
-BALANCE_ROUNDS = 12  # defaults of balanced decoding, chosen on generated instances (seeds 0-31)
+BALANCE_ROUNDS = 24  # defaults of balanced decoding, chosen on generated instances (seeds 0-31,
+# 50000+): 24 rounds instead of 12 at step 8, decay 0.9 were better on every dev set, most with one
+# random depot at n = 1000 (3.16 -> 2.99), at twice the time
 BALANCE_TURNS = 4
 BALANCE_STEP = 8.0
 BALANCE_DECAY = 0.9

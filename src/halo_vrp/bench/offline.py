@@ -44,8 +44,9 @@ ROWS = {
     "halo-x8": MethodRow("halo", samples=8),
     "halo+polish": MethodRow("halo", polish_s=-1.0),
     "halo-x8+polish": MethodRow("halo", samples=8, polish_s=-1.0),
-    "halo-balance": MethodRow("halo", balance=12),
-    "halo-balance+polish": MethodRow("halo", balance=12, polish_s=-1.0),
+    # 24: policy.BALANCE_ROUNDS, written out because importing policy would load torch here
+    "halo-balance": MethodRow("halo", balance=24),
+    "halo-balance+polish": MethodRow("halo", balance=24, polish_s=-1.0),
 }
 DEFAULT_ROWS = (
     "ortools-1s",
