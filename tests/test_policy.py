@@ -90,7 +90,7 @@ def test_balanced_prices_move_tasks_off_the_long_route():
     def counts(assign):
         return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
 
-    tried, lengths = balanced_assignments(logp, counts, rounds=8, step=1.0, decay=0.9)
+    tried, lengths = balanced_assignments(logp, counts, rounds=8, step=1.0, decay=0.9, fine=0)
     assert tried.shape == (8, n) and lengths.shape == (8, m)
     np.testing.assert_array_equal(tried[0], logp[0].argmax(-1))  # round 0: the plain argmax
     assert lengths[0, 0] > 2 * n / 3
@@ -98,11 +98,41 @@ def test_balanced_prices_move_tasks_off_the_long_route():
     np.testing.assert_array_equal(lengths, counts(tried))
 
 
+def test_fine_rounds_move_the_least_held_tasks_of_the_longest_route():
+    from halo_vrp.policy import balanced_assignments
+
+    n, m = 40, 4
+    scores = np.random.default_rng(1).normal(size=(1, n, m))
+    scores[..., 2] += 1.5
+    logp = scores - np.log(np.exp(scores).sum(-1, keepdims=True))
+
+    def counts(assign):
+        return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
+
+    tried, lengths = balanced_assignments(logp, counts, rounds=1, fine=1)
+    assert tried.shape == (2, n)
+    first, second = tried
+    own = np.flatnonzero(first == 2)
+    assert lengths[0].argmax() == 2
+    held = logp[0, own, 2] - np.delete(logp[0, own], 2, axis=1).max(axis=1)
+    excess = (lengths[0, 2] - lengths[0].mean()) / lengths[0, 2]
+    q = max(1, round(0.5 * len(own) * excess))
+    moved = np.flatnonzero(first != second)
+    # exactly the q least-held tasks leave robot 2, each to its next-best robot, nothing else
+    np.testing.assert_array_equal(np.sort(moved), np.sort(own[np.argsort(held)[:q]]))
+    alt = logp[0, moved].copy()
+    alt[:, 2] = -np.inf
+    np.testing.assert_array_equal(second[moved], alt.argmax(-1))
+    assert lengths[1, 2] == lengths[0, 2] - q
+
+
 def test_balanced_bad_arguments():
     from halo_vrp.solve import SolveOptions
 
     with pytest.raises(HaloError):
         allocate(_net(), generate(5, 2), decode="balance", rounds=0)
+    with pytest.raises(HaloError):
+        allocate(_net(), generate(5, 2), decode="balance", fine=-1)
     with pytest.raises(HaloError):
         SolveOptions(balance=-1)
     with pytest.raises(HaloError):

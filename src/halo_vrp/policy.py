@@ -13,6 +13,13 @@ network decides the shape of every robot's region; the prices only move the bord
 this for a few turns of the anchors at once (like a sweep's starting angles), the first of them
 the greedy one, and keeps the allocation of least makespan seen, so it is never worse than
 greedy.
+
+The decaying steps stall before the routes are even: at 1000 tasks the scores of a border task
+differ by more than the late steps move a price, so the longest route stays 2-3 % above the
+mean. A few *fine* rounds follow, from the best prices: the longest robot's price drops just
+enough that its ``q`` least-held tasks (smallest margin ``log P_ji + b_i - max_k (log P_jk +
+b_k)``) go to their next robot, ``q`` about half its excess share of tasks. Every allocation is
+still an argmax of the network's scores plus one price per robot.
 """
 
 from __future__ import annotations
@@ -34,6 +41,9 @@ DECODES = ("greedy", "sample", "balance")
 BALANCE_ROUNDS = 24  # defaults of balanced decoding, chosen on generated instances (seeds 0-31,
 # 50000+): 24 rounds instead of 12 at step 8, decay 0.9 were better on every dev set, most with one
 # random depot at n = 1000 (3.16 -> 2.99), at twice the time
+BALANCE_FINE = 12  # fine rounds (module docstring), chosen on the same dev sets: better on each
+# (n = 1000 centre 2.669 -> 2.657, n = 99 m = 5 random depot 2.276 -> 2.269) at 1.4x the time,
+# more than 36 plain rounds; 24 fine rounds gave the same allocations as 12
 BALANCE_TURNS = 4
 BALANCE_STEP = 8.0
 BALANCE_DECAY = 0.9
@@ -62,6 +72,7 @@ def balanced_assignments(
     rounds: int = BALANCE_ROUNDS,
     step: float = BALANCE_STEP,
     decay: float = BALANCE_DECAY,
+    fine: int = BALANCE_FINE,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Price-balanced argmax allocations of ``T`` score tables of one instance.
 
@@ -74,26 +85,60 @@ def balanced_assignments(
     rounds, step, decay
         Round ``t`` moves the prices by ``step * decay**t`` times each robot's relative
         excess length.
+    fine
+        Fine rounds after those, from each table's best prices (module docstring).
 
     Returns
     -------
     assign
-        ``(rounds * T, N)``: every allocation tried, round by round (the first ``T`` are the
-        plain argmax).
+        ``((rounds + fine) * T, N)``: every allocation tried, round by round (the first ``T``
+        are the plain argmax).
     lengths
-        ``(rounds * T, M)``: their route lengths.
+        ``((rounds + fine) * T, M)``: their route lengths.
     """
     t, _, m = logp.shape
     prices = np.zeros((t, 1, m))
+    best = np.full(t, np.inf)
+    best_prices, best_length = prices.copy(), np.zeros((t, m))
     tried, lengths = [], []
-    for k in range(rounds):
+    for k in range(rounds + fine):
+        if k == rounds:  # the fine rounds start from each table's best allocation
+            prices, length = best_prices.copy(), best_length.copy()
+        if k >= rounds:
+            prices = _shed_longest(logp, prices, length)
         assign = np.argmax(logp + prices, axis=-1)
         length = route_lengths(assign)
         tried.append(assign)
         lengths.append(length)
-        mean = np.maximum(length.mean(axis=1, keepdims=True), 1e-12)
-        prices -= (step * decay**k * (length - mean) / mean)[:, None, :]
+        better = length.max(axis=1) < best
+        best[better] = length[better].max(axis=1)
+        best_prices[better], best_length[better] = prices[better], length[better]
+        if k < rounds:
+            mean = np.maximum(length.mean(axis=1, keepdims=True), 1e-12)
+            prices = prices - (step * decay**k * (length - mean) / mean)[:, None, :]
     return np.concatenate(tried), np.concatenate(lengths)
+
+
+def _shed_longest(logp: np.ndarray, prices: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Prices (T, 1, M) under which each table's longest robot loses its ``q`` least-held tasks.
+
+    ``length`` (T, M) are the routes of ``argmax(logp + prices)``; ``q`` is half the robot's
+    share of tasks times its relative excess over the mean length, at least 1, and the robot
+    keeps at least one task.
+    """
+    prices = prices.copy()
+    score = logp + prices
+    assign = score.argmax(axis=-1)
+    for b in range(len(score)):
+        r = int(np.argmax(length[b]))
+        own = np.flatnonzero(assign[b] == r)
+        if len(own) <= 1:
+            continue
+        held = score[b, own, r] - np.delete(score[b, own], r, axis=1).max(axis=1)
+        excess = (length[b, r] - length[b].mean()) / max(length[b, r], 1e-12)
+        q = min(max(1, round(0.5 * len(own) * excess)), len(own) - 1)
+        prices[b, 0, r] -= np.sort(held)[q - 1] + 1e-6
+    return prices
 
 
 def sample_assignments(
@@ -133,6 +178,7 @@ def allocate(
     router: Router | None = None,
     rounds: int = BALANCE_ROUNDS,
     turns: int = BALANCE_TURNS,
+    fine: int = BALANCE_FINE,
 ) -> Solution:
     """Allocate and route one instance.
 
@@ -146,9 +192,10 @@ def allocate(
         ``balance``: the best of the price-balanced allocations (module docstring).
     samples
         ``K`` for ``decode="sample"``.
-    rounds, turns
-        ``decode="balance"``: price rounds, and anchor turns tried side by side (one when the
-        model has no symmetry breaker); ``rounds * turns`` allocations are routed in all.
+    rounds, turns, fine
+        ``decode="balance"``: price rounds, anchor turns tried side by side (one when the
+        model has no symmetry breaker) and fine rounds; ``(rounds + fine) * turns``
+        allocations are routed in all.
     seed
         Seeds the sampling; same seed, same solution.
     router
@@ -163,8 +210,11 @@ def allocate(
         raise HaloError(f"unknown decode {decode!r}; choose from {DECODES}")
     if decode == "sample" and samples < 1:
         raise HaloError(f"samples must be at least 1, got {samples}")
-    if decode == "balance" and (rounds < 1 or turns < 1):
-        raise HaloError(f"rounds and turns must be at least 1, got {rounds} and {turns}")
+    if decode == "balance" and (rounds < 1 or turns < 1 or fine < 0):
+        raise HaloError(
+            f"rounds and turns must be at least 1 and fine at least 0, got {rounds}, {turns}"
+            f" and {fine}"
+        )
     router = router or default_router()
     method = {"greedy": "halo-greedy", "sample": f"halo-best{samples}"}.get(decode, "halo-balance")
     t0 = time.perf_counter()
@@ -176,7 +226,7 @@ def allocate(
     starts, ends = instance.robot_starts[None], instance.robot_depots[None]
     model.eval()
     if decode == "balance":
-        return _allocate_balanced(model, instance, router, rounds, turns, seed, t0, method)
+        return _allocate_balanced(model, instance, router, rounds, turns, fine, seed, t0, method)
     logp = offline_log_probs(model, tasks, starts, ends)  # (1, N, M)
     assign = logp.argmax(-1)  # (1, N)
     if decode == "sample":
@@ -196,7 +246,7 @@ def allocate(
     return Solution(instance, routes[best], method, runtime, seed)
 
 
-def _allocate_balanced(model, instance, router, rounds, turns, seed, t0, method) -> Solution:
+def _allocate_balanced(model, instance, router, rounds, turns, fine, seed, t0, method) -> Solution:
     """``allocate(decode="balance")``: see the module docstring."""
     if model.config.symmetry == "none":
         turns = 1  # the anchors do not exist: every turn would give the same scores
@@ -212,7 +262,7 @@ def _allocate_balanced(model, instance, router, rounds, turns, seed, t0, method)
         routes_tried.extend(routes)
         return lengths
 
-    _, lengths = balanced_assignments(logp, route_lengths, rounds)
+    _, lengths = balanced_assignments(logp, route_lengths, rounds, fine=fine)
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the greedy one wins ties
     runtime = time.perf_counter() - t0
     return Solution(instance, routes_tried[best], method, runtime, seed)
