@@ -6,6 +6,7 @@ import pytest
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online import Greedy, OwnRoute, SimConfig, get_policy, simulate
+from halo_vrp.online import world as world_module
 from halo_vrp.online.knowledge import CoverageGrid
 from halo_vrp.online.policies import RobotView, nearest_chain
 
@@ -203,3 +204,169 @@ def test_cbba_disconnected_robots_plan_alone():
 def test_cbba_runs_in_the_simulator():
     r = simulate(SimConfig(6, 30, hidden=0.5, comm_radius=0.3, message_loss=0.3, seed=1), "cbba")
     assert r.complete and r.tasks_completed == 30
+
+
+def _nearest_chain_reference(start, points):
+    """The plain loop :func:`nearest_chain` compiles: one ``argmin`` per step."""
+    left = np.ones(len(points), dtype=bool)
+    order, here = [], start
+    for _ in range(len(points)):
+        j = int(np.argmin(np.where(left, np.hypot(*(points - here).T), np.inf)))
+        order.append(j)
+        left[j] = False
+        here = points[j]
+    return order
+
+
+def test_nearest_chain_matches_reference():
+    rng = np.random.default_rng(0)
+    for k in (1, 2, 7, 60, 400):
+        start, points = rng.random(2), rng.random((k, 2))
+        assert nearest_chain(start, points).tolist() == _nearest_chain_reference(start, points)
+    # ties (repeated points, a lattice seen from its centre) go to the lower index
+    ticks = np.arange(5) / 4.0
+    lattice = np.stack(np.meshgrid(ticks, ticks), axis=-1).reshape(-1, 2)
+    for points in (np.repeat(lattice, 2, axis=0), lattice[::-1].copy()):
+        start = np.array([0.5, 0.5])
+        assert nearest_chain(start, points).tolist() == _nearest_chain_reference(start, points)
+
+
+def _outcome_fields(outcome):
+    d = dict(vars(outcome))
+    d.pop("replan_ms")
+    d["replans"] = len(outcome.replan_ms)
+    d["distance"] = outcome.distance.tolist()
+    return {k: "nan" if isinstance(v, float) and math.isnan(v) else v for k, v in d.items()}
+
+
+@pytest.mark.parametrize("policy", ["greedy", "own-route", "cbba"])
+def test_forked_worlds_match_separate_runs(policy):
+    from halo_vrp.online.simulate import _run_forked
+    from halo_vrp.online.world import Scenario, World
+
+    for cfg in (
+        SimConfig(6, 40, hidden=0.5, comm_radius=0.2, message_loss=0.3, seed=3),
+        SimConfig(6, 40, crash_fraction=0.34, comm_radius=0.2, seed=4),
+    ):
+        pol, scenario = get_policy(policy), Scenario.sample(cfg)
+        forked = _run_forked(cfg, pol, scenario)
+        apart = [World(cfg, pol, beacon=b, scenario=scenario).run() for b in (True, False)]
+        for a, b in zip(forked, apart, strict=True):
+            assert _outcome_fields(a) == _outcome_fields(b)
+
+
+class _LoopWorld:
+    """Mixin: the per-robot and per-message loops the world's vectorised and compiled
+    sensing and messaging replaced, kept as the reference they must match."""
+
+    def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
+        ids = ids[~self.known_done[i, ids]]
+        if len(ids) == 0:
+            return
+        plan = self.plans[i]
+        if plan and plan[0] in ids and self.done_by[plan[0]] != i:
+            self.taken += 1
+        self.known_done[i, ids] = True
+        self.known[i, ids] = True
+        self._news(i, t)
+
+    def _sense(self, alive: np.ndarray) -> None:
+        t = self.t
+        near = self.task_tree.query_ball_point(self.pos[alive], self.config.obs_radius)
+        for i, ids in zip(alive, near, strict=True):
+            ids = np.asarray(ids, dtype=np.int64)
+            if len(ids) == 0:
+                continue
+            st = self.status[ids]
+            new = ids[(st == world_module.ACTIVE) & ~self.known[i, ids]]
+            if len(new):
+                self.known[i, new] = True
+                self._news(i, t)
+            self._learn_done(i, ids[(st == world_module.DONE) & self.known[i, ids]], t)
+        if self.orders is not None:
+            self._sense_robots(alive)
+        seen = self.grid.in_view(self.pos[alive])
+        cov = self.coverage[alive]
+        cov[seen] = t
+        self.coverage[alive] = cov
+
+    def _sense_robots(self, alive: np.ndarray) -> None:
+        """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
+
+        A robot seen at the same place on two steps running, not at its depot, has stopped
+        where no policy with standing orders stops (they wait only at their depots): it is
+        taken for crashed. A wrong guess costs only help it did not need.
+        """
+        t, dt = self.t, self.config.dt
+        near = world_module.cKDTree(self.pos).query_ball_point(
+            self.pos[alive], self.config.obs_radius
+        )
+        for i, js in zip(alive, near, strict=True):
+            js = np.asarray([j for j in js if j != i], dtype=np.int64)
+            if len(js) == 0:
+                continue
+            p = self.pos[js]
+            still = (self._last_seen[i, js] >= t - dt - world_module._EPS) & (
+                np.abs(self._seen_pos[i, js] - p).max(axis=1) < world_module._EPS
+            )
+            away = np.abs(p - self.depots[js]).max(axis=1) > world_module._EPS
+            new = js[still & away & ~self.known_crashed[i, js]]
+            if len(new):
+                self.known_crashed[i, new] = True
+                self._news(i, t)
+            self._last_seen[i, js] = t
+            self._seen_pos[i, js] = p
+
+    def _communicate(self, alive: np.ndarray) -> list[list[int]]:
+        heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
+        if len(alive) < 2 or self.config.comm_radius <= 0:
+            return heard
+        pairs = world_module.cKDTree(self.pos[alive]).query_pairs(
+            self.config.comm_radius, output_type="ndarray"
+        )
+        if len(pairs) == 0:
+            return heard
+        src = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])]
+        dst = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])]
+        self.messages += len(src)
+        keep = self.msg_rng.random(len(src)) >= self.config.message_loss
+        src, dst = src[keep], dst[keep]
+        self.delivered += len(src)
+        # everyone sends what it knew before the exchange: the result is order-free
+        known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
+        crashed = self.known_crashed[src].copy()
+        claim_by, claim_t = self.claim_by[src].copy(), self.claim_t[src].copy()
+        plans = [tuple(self.plans[s]) for s in src]
+        for k, (s, d) in enumerate(zip(src, dst, strict=True)):
+            heard[d].append(int(s))
+            new = known[k] & ~self.known[d]
+            if new.any():
+                self.known[d] |= new
+                self._news(d, self.t)
+            self._learn_done(d, np.flatnonzero(done[k]), self.t)
+            np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
+            if (crashed[k] & ~self.known_crashed[d]).any():
+                self.known_crashed[d] |= crashed[k]
+                self._news(d, self.t)
+            newer = claim_t[k] > self.claim_t[d]
+            self.claim_by[d, newer] = claim_by[k, newer]
+            self.claim_t[d, newer] = claim_t[k, newer]
+            self._sent_plans[(int(s), int(d))] = plans[k]
+        return heard
+
+
+@pytest.mark.parametrize("policy", ["greedy", "cbba", "halo-prior"])
+def test_world_matches_reference_loops(policy):
+    from halo_vrp.online.world import World
+
+    class LoopWorld(_LoopWorld, World):
+        pass
+
+    cfg = SimConfig(8, 60, hidden=0.5, comm_radius=0.25, message_loss=0.3, crash_fraction=0.25)
+    pol = get_policy(policy)
+    for beacon in (True, False):
+        worlds = [w(cfg, pol, beacon=beacon, trace=True) for w in (World, LoopWorld)]
+        a, b = (_outcome_fields(w.run()) for w in worlds)
+        assert a == b
+        assert worlds[0].news == worlds[1].news
+        assert worlds[0].sweep_start.tolist() == worlds[1].sweep_start.tolist()

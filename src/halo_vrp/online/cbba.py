@@ -26,24 +26,64 @@ from halo_vrp.online.policies import RobotView
 
 
 @nb.njit(cache=True)
-def _best_edge(path, count, i, t, starts, ends, tasks):
+def _distances(starts, ends, tasks):
+    """Every distance an auction uses, computed once (each as the bid formulas compute it).
+
+    Returns ``dist`` (shape ``(k, k)``: task to task), ``to_start`` and ``to_end`` (shape
+    ``(R, k)``: each robot's start and end to each task) and ``start_end`` (shape ``(R,)``).
+    ``hypot`` ignores the signs of its arguments, so ``dist`` is symmetric bit for bit.
+    """
+    r, k = starts.shape[0], tasks.shape[0]
+    dist = np.zeros((k, k))
+    for a in range(k):
+        for b in range(a + 1, k):
+            dist[a, b] = dist[b, a] = np.hypot(tasks[b, 0] - tasks[a, 0], tasks[b, 1] - tasks[a, 1])
+    to_start, to_end, start_end = np.empty((r, k)), np.empty((r, k)), np.empty(r)
+    for i in range(r):
+        sx, sy, ex, ey = starts[i, 0], starts[i, 1], ends[i, 0], ends[i, 1]
+        start_end[i] = np.hypot(ex - sx, ey - sy)
+        for t in range(k):
+            to_start[i, t] = np.hypot(tasks[t, 0] - sx, tasks[t, 1] - sy)
+            to_end[i, t] = np.hypot(ex - tasks[t, 0], ey - tasks[t, 1])
+    return dist, to_start, to_end, start_end
+
+
+@nb.njit(cache=True, inline="always")
+def _to_task(u, t, i, dist, to_start, to_end):
+    """Distance from path node ``u`` (a task, or ``-1``: start, ``-2``: end) to task ``t``."""
+    if u >= 0:
+        return dist[u, t]
+    return to_start[i, t] if u == -1 else to_end[i, t]
+
+
+@nb.njit(cache=True, inline="always")
+def _leg(a, b, i, dist, to_start, to_end, start_end):
+    """Length of the leg from path node ``a`` (a task or ``-1``) to ``b`` (a task or ``-2``)."""
+    if a >= 0:
+        return dist[a, b] if b >= 0 else to_end[i, a]
+    return to_start[i, b] if b >= 0 else start_end[i]
+
+
+@nb.njit(cache=True)
+def _best_edge(path, legs, count, i, t, dist, to_start, to_end):
     """Cheapest insertion of task ``t`` into robot ``i``'s path: (extra length, edge index).
 
     The path is ``start, tasks[path[:count]], end``; edge ``e`` joins node ``e`` and ``e + 1``
-    of it. Ties go to the first edge, as ``argmin`` would.
+    of it and is ``legs[e]`` long. Ties go to the first edge, as ``argmin`` would.
     """
     best, where = np.inf, 0
-    ax, ay = starts[i, 0], starts[i, 1]
-    tx, ty = tasks[t, 0], tasks[t, 1]
-    for e in range(count + 1):
-        if e < count:
-            bx, by = tasks[path[e], 0], tasks[path[e], 1]
-        else:
-            bx, by = ends[i, 0], ends[i, 1]
-        extra = np.hypot(tx - ax, ty - ay) + np.hypot(bx - tx, by - ty) - np.hypot(bx - ax, by - ay)
+    # row t of the symmetric table: the path's tasks are scattered, one row stays in cache
+    row = dist[t]
+    da = to_start[i, t]
+    for e in range(count):
+        db = row[path[e]]
+        extra = da + db - legs[e]
         if extra < best:
             best, where = extra, e
-        ax, ay = bx, by
+        da = db
+    extra = da + to_end[i, t] - legs[count]
+    if extra < best:
+        best, where = extra, count
     return best, where
 
 
@@ -54,18 +94,24 @@ def _auction(starts, ends, tasks, links):
     Written by hand and compiled because it runs at every replan of every robot: bids are kept
     per (robot, task) and, after an award, updated from the two new edges of the winner's path;
     only the tasks whose cheapest edge was the one replaced are re-scanned. That makes an
-    auction O(R k^2) instead of O(R k^2 p) with p the bundle length.
+    auction O(R k^2) instead of O(R k^2 p) with p the bundle length. The distances are looked
+    up in tables made once (:func:`_distances`): computing each again at every round was most
+    of a large run's time. The sums are the same, term by term, so the bids are the same bits.
     """
     r, k = starts.shape[0], tasks.shape[0]
+    dist, to_start, to_end, start_end = _distances(starts, ends, tasks)
     paths = np.zeros((r, k), dtype=np.int64)
+    legs = np.zeros((r, k + 1))  # legs[i, e]: length of edge e of robot i's path
     counts = np.zeros(r, dtype=np.int64)
     length = np.zeros(r)
     extra = np.empty((r, k))
     where = np.zeros((r, k), dtype=np.int64)
     for i in range(r):
-        length[i] = np.hypot(ends[i, 0] - starts[i, 0], ends[i, 1] - starts[i, 1])
+        length[i] = legs[i, 0] = start_end[i]
         for t in range(k):
-            extra[i, t], where[i, t] = _best_edge(paths[i], 0, i, t, starts, ends, tasks)
+            extra[i, t], where[i, t] = _best_edge(
+                paths[i], legs[i], 0, i, t, dist, to_start, to_end
+            )
     left = np.ones(k, dtype=np.bool_)
     n_left = k
     best_task = np.zeros(r, dtype=np.int64)
@@ -96,32 +142,35 @@ def _auction(starts, ends, tasks, links):
             length[i] += extra[i, j]
             for e in range(c, w, -1):
                 paths[i, e] = paths[i, e - 1]
+                legs[i, e + 1] = legs[i, e]
             paths[i, w] = j
             counts[i] = c + 1
+            # the two new edges, w: a -> j and w + 1: j -> b
+            a = paths[i, w - 1] if w > 0 else -1
+            b = paths[i, w + 1] if w + 1 < counts[i] else -2
+            aj = _leg(a, j, i, dist, to_start, to_end, start_end)
+            jb = _leg(j, b, i, dist, to_start, to_end, start_end)
+            legs[i, w], legs[i, w + 1] = aj, jb
             for t in range(k):
                 if not left[t]:
                     continue
-                if where[i, t] == w:  # its cheapest edge is gone: scan them all
-                    extra[i, t], where[i, t] = _best_edge(
-                        paths[i], counts[i], i, t, starts, ends, tasks
-                    )
+                dj = dist[j, t]
+                c1 = _to_task(a, t, i, dist, to_start, to_end) + dj - aj
+                c2 = dj + _to_task(b, t, i, dist, to_start, to_end) - jb
+                if where[i, t] == w:  # its cheapest edge is gone
+                    # every other edge costs at least the old cheapest: a new edge below it
+                    # is the cheapest of all, as a scan would find; else scan them all
+                    if c1 <= c2 and c1 < extra[i, t]:
+                        extra[i, t] = c1
+                    elif c2 < c1 and c2 < extra[i, t]:
+                        extra[i, t], where[i, t] = c2, w + 1
+                    else:
+                        extra[i, t], where[i, t] = _best_edge(
+                            paths[i], legs[i], counts[i], i, t, dist, to_start, to_end
+                        )
                     continue
                 if where[i, t] > w:
                     where[i, t] += 1
-                # the two new edges, w: a -> j and w + 1: j -> b
-                if w == 0:
-                    ax, ay = starts[i, 0], starts[i, 1]
-                else:
-                    ax, ay = tasks[paths[i, w - 1], 0], tasks[paths[i, w - 1], 1]
-                if w + 1 < counts[i]:
-                    bx, by = tasks[paths[i, w + 1], 0], tasks[paths[i, w + 1], 1]
-                else:
-                    bx, by = ends[i, 0], ends[i, 1]
-                jx, jy = tasks[j, 0], tasks[j, 1]
-                tx, ty = tasks[t, 0], tasks[t, 1]
-                dj = np.hypot(tx - jx, ty - jy)
-                c1 = np.hypot(tx - ax, ty - ay) + dj - np.hypot(jx - ax, jy - ay)
-                c2 = dj + np.hypot(bx - tx, by - ty) - np.hypot(bx - jx, by - jy)
                 if c1 < extra[i, t] or (c1 == extra[i, t] and w < where[i, t]):
                     extra[i, t], where[i, t] = c1, w
                 if c2 < extra[i, t] or (c2 == extra[i, t] and w + 1 < where[i, t]):

@@ -69,6 +69,17 @@ def _restrict(view: RobotView, rows: np.ndarray) -> RobotView:
     return replace(view, task_ids=view.task_ids[rows], task_positions=view.task_positions[rows])
 
 
+def _member(robots: np.ndarray, among: np.ndarray, m: int) -> np.ndarray:
+    """``np.isin(robots, among)`` for robot indices below ``m`` (``-1``: none, never among).
+
+    A lookup table: it runs at every replan over up to ``N`` tasks' holders, where ``isin``'s
+    sort was a visible share of a large run.
+    """
+    table = np.zeros(m + 1, dtype=bool)  # entry m: index -1
+    table[np.asarray(among, dtype=np.int64)] = True
+    return table[robots]
+
+
 @cache
 def _shipped_model(name: str):
     from halo_vrp.solve import halo_model
@@ -238,16 +249,16 @@ class HaloOnline:
             if view.claims is not None:
                 holder = np.where(view.claims >= 0, view.claims, holder)
             own = holder == view.robot
-            free = (self.patience * prior.lengths[holder] <= view.time) | np.isin(
-                holder, view.crashed
-            )
+            crashed = _member(holder, view.crashed, len(view.roster))
+            free = (self.patience * prior.lengths[holder] <= view.time) | crashed
             if self.radio_split and len(view.neighbour_ids):
                 # the local subgraph: the ego robot, the neighbours it hears, and the tasks any
                 # of them holds (or a crashed robot held); the network splits it (SPEC
                 # section 4). Overdue outsiders' tasks stay out: late in a mission every owner
                 # is overdue, and pooling them all pulls the group across the square.
                 group = np.concatenate([[view.robot], view.neighbour_ids])
-                pool = np.flatnonzero(np.isin(holder, group) | np.isin(holder, view.crashed))
+                in_group = _member(holder, group, len(view.roster))
+                pool = np.flatnonzero(in_group | crashed)
                 mine = pool[:0]
                 if len(pool):
                     local = _restrict(view, pool)
@@ -257,7 +268,7 @@ class HaloOnline:
                         else self.network_split(local)
                     )
                     mine = pool[split == 0]
-                return mine if len(mine) else np.flatnonzero(free & ~np.isin(holder, group))
+                return mine if len(mine) else np.flatnonzero(free & ~in_group)
             return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
         mine = self.network_share(view)
         if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:

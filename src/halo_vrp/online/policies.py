@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
+import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
@@ -159,18 +160,34 @@ class OwnRoute:
 def nearest_chain(start: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Nearest-neighbour order of ``points`` (shape ``(k, 2)``) from ``start`` (shape ``(2,)``).
 
-    Ties go to the lower index, so the order is deterministic.
+    Ties go to the lower index, so the order is deterministic. Returns shape ``(k,)``, int64.
     """
-    k = len(points)
-    left = np.ones(k, dtype=bool)
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    return _nearest_chain(float(start[0]), float(start[1]), points)
+
+
+@nb.njit(cache=True)
+def _nearest_chain(x: float, y: float, points: np.ndarray) -> np.ndarray:
+    """:func:`nearest_chain` from ``(x, y)``, compiled.
+
+    Compiled because a greedy run makes thousands of chains over up to ``N`` tasks, and the
+    Python loop of one ``argmin`` per step dominated the whole simulation. It computes what
+    that loop did, bit for bit: the same ``hypot`` of the same differences, and the first
+    minimum wins (``argmin``'s tie rule; entries already taken count as ``inf``).
+    """
+    k = points.shape[0]
+    left = np.ones(k, dtype=np.bool_)
     order = np.empty(k, dtype=np.int64)
-    here = start
     for step in range(k):
-        d = np.where(left, np.hypot(*(points - here).T), np.inf)
-        j = int(np.argmin(d))
+        best, j = np.inf, 0
+        for t in range(k):
+            if left[t]:
+                d = np.hypot(points[t, 0] - x, points[t, 1] - y)
+                if d < best:
+                    best, j = d, t
         order[step] = j
         left[j] = False
-        here = points[j]
+        x, y = points[j, 0], points[j, 1]
     return order
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from halo_vrp.online.config import SimConfig
-from halo_vrp.online.policies import Policy, get_policy
+from halo_vrp.online.policies import Greedy, OwnRoute, Policy, get_policy
 from halo_vrp.online.result import SimResult, Trace
-from halo_vrp.online.world import Scenario, World
+from halo_vrp.online.world import Outcome, Scenario, World
 
 
 def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) -> SimResult:
@@ -15,9 +15,10 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
 
     The two endings (see :mod:`halo_vrp.online.world`) are two worlds over the same scenario
     (depots, tasks, crashes, message-loss stream); they agree until a robot first goes home by
-    the local rule. ``makespan`` and ``completion_time`` come from the beacon world,
-    ``makespan_local`` and ``completion_time_local`` from the other; every other measure, and the
-    trace, from the world ``config.beacon`` names.
+    the local rule, so for the shipped stateless policies without a trace that shared prefix is
+    simulated once (:func:`_run_forked`). ``makespan`` and ``completion_time`` come from the
+    beacon world, ``makespan_local`` and ``completion_time_local`` from the other; every other
+    measure, and the trace, from the world ``config.beacon`` names.
 
     Parameters
     ----------
@@ -34,12 +35,15 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
     if warm_up is not None:
         warm_up()
     scenario = Scenario.sample(config)
-    with_beacon = World(
-        config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
-    ).run()
-    local = World(
-        config, policy, beacon=False, trace=trace and not config.beacon, scenario=scenario
-    ).run()
+    if trace or not _stateless(policy):
+        with_beacon = World(
+            config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
+        ).run()
+        local = World(
+            config, policy, beacon=False, trace=trace and not config.beacon, scenario=scenario
+        ).run()
+    else:
+        with_beacon, local = _run_forked(config, policy, scenario)
     main = with_beacon if config.beacon else local
     ms = np.asarray(main.replan_ms)
     return SimResult(
@@ -64,3 +68,42 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
         if trace
         else None,
     )
+
+
+def _stateless(policy: Policy) -> bool:
+    """Whether ``policy``'s plans depend only on the view: then a world may be forked.
+
+    The shipped decentralised policies are frozen dataclasses whose only caches are keyed by
+    their inputs (weights, roster priors); a policy that keeps state between calls (OR-Tools'
+    receding horizon, or one this module does not know) sees both worlds' calls, in order.
+    """
+    from halo_vrp.online.cbba import CBBA
+    from halo_vrp.online.halo import HaloOnline
+    from halo_vrp.routing import NumbaRouter
+
+    if type(policy) not in (Greedy, OwnRoute, CBBA, HaloOnline):
+        return False
+    return type(getattr(policy, "router", NumbaRouter())) is NumbaRouter
+
+
+def _run_forked(config: SimConfig, policy: Policy, scenario: Scenario) -> tuple[Outcome, Outcome]:
+    """The beacon world's and the local-rule world's outcomes, the shared prefix run once.
+
+    The two worlds make the same moves until a robot first goes home by the local rule
+    (``World.local_rule_used``) or the last task is done (the beacon ends the mission): the
+    ending only matters there. So one world runs with the local rule, keeping a fork of itself
+    from the start of each step; at the first step where the endings part, the beacon world
+    goes on from that step's fork, and the local world from where it is. Same outcomes as two
+    separate runs, bit for bit, for about the cost of the longer one alone.
+    """
+    local = World(config, policy, beacon=False, scenario=scenario)
+    while True:
+        before = local.fork()
+        local.begin_step()
+        parted = local.local_rule_used
+        outcome = local.end_step()
+        if parted or local.completed == config.num_tasks or outcome is not None:
+            break
+    before.beacon = True
+    with_beacon = before.run()
+    return with_beacon, outcome if outcome is not None else local.run()

@@ -23,9 +23,12 @@ exploration cell or home. Arrivals are resolved in time order: the first arrival
 
 from __future__ import annotations
 
+import copy
 import time as clock
 from dataclasses import dataclass, field
+from itertools import chain
 
+import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -130,6 +133,72 @@ def _length(points: list[tuple[float, float, float]]) -> float:
     )
 
 
+def _ids(seq) -> np.ndarray:
+    """Task ids (a list or tuple of ints) as an int64 array, shape ``(len(seq),)``.
+
+    ``fromiter`` skips the per-element type discovery of ``np.array``: views carry every
+    neighbour's plan, up to ``N`` ids each, at every replan.
+    """
+    return np.fromiter(seq, dtype=np.int64, count=len(seq))
+
+
+@nb.njit(cache=True)
+def _exchange(
+    row, dst, s_known, s_done, s_cov, s_crashed, s_claim_by, s_claim_t,
+    known, known_done, coverage, crashed, claim_by, claim_t, head, done_by,
+):  # fmt: skip
+    """Deliver the messages ``e`` to robot ``dst[e]`` (shape ``(E,)``) in order, in place.
+
+    ``s_*[row[e]]`` is the sender's row as it was before the exchange (``s_*`` of shape ``(S,
+    N)``, ``(S, C)`` or ``(S, M)``, one row per sender); ``known`` ... ``claim_t`` the fleet's
+    knowledge (shape ``(M, N)``, ``(M, C)``, ``(M, M)``), updated as
+    :meth:`World._communicate` describes; ``head`` (shape ``(M,)``) each robot's current
+    target, ``-1`` for none. Returns each robot's count of news (shape ``(M,)``: messages that
+    taught it tasks, completions or crashes) and the count of targets learned taken by others.
+
+    Compiled because a large fleet exchanges hundreds of messages a step, each touching rows of
+    ``N`` entries, and the Python loop over them was a quarter of a run. Message by message it
+    does what that loop did, so the counts are the same.
+    """
+    n = s_known.shape[1]
+    news = np.zeros(known.shape[0], dtype=np.int64)
+    taken = 0
+    for e in range(len(dst)):
+        d, k = dst[e], row[e]
+        new = False
+        for j in range(n):
+            if s_known[k, j] and not known[d, j]:
+                known[d, j] = True
+                new = True
+        news[d] += new
+        # the completions it learns (World._learn_done_many)
+        new, hit = False, False
+        for j in range(n):
+            if s_done[k, j] and not known_done[d, j]:
+                new = True
+                hit |= j == head[d]
+                known_done[d, j] = True
+                known[d, j] = True
+        if new:
+            taken += hit and done_by[head[d]] != d
+            news[d] += 1
+        for c in range(s_cov.shape[1]):
+            if s_cov[k, c] > coverage[d, c]:
+                coverage[d, c] = s_cov[k, c]
+        new = False
+        for j in range(s_crashed.shape[1]):
+            if s_crashed[k, j] and not crashed[d, j]:
+                crashed[d, j] = True
+                new = True
+        news[d] += new
+        # the newest claim wins
+        for j in range(n):
+            if s_claim_t[k, j] > claim_t[d, j]:
+                claim_by[d, j] = s_claim_by[k, j]
+                claim_t[d, j] = s_claim_t[k, j]
+    return news, taken
+
+
 class World:
     """One mission of ``config`` under ``policy``; see the module docstring for the rules.
 
@@ -191,6 +260,8 @@ class World:
         self.replan_ms: list[float] = []
         self.messages = self.delivered = self.duplicates = self.taken = 0
         self.news = 0
+        # set when a robot first goes home by the local rule: until then both endings agree
+        self.local_rule_used = False
         self.trace = trace
         self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
         self.completions: list[tuple[int, int, float, float, float]] = []
@@ -207,35 +278,53 @@ class World:
         self.orders = None if orders is None else orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
-    # ---------------------------------------------------------------- learning
-    def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
-        ids = ids[~self.known_done[i, ids]]
-        if len(ids) == 0:
-            return
-        plan = self.plans[i]
-        if plan and plan[0] in ids and self.done_by[plan[0]] != i:
-            self.taken += 1
-        self.known_done[i, ids] = True
-        self.known[i, ids] = True
-        self._news(i, t)
+    def fork(self) -> World:
+        """An independent copy of this world, to run on from here as :meth:`run` would.
 
+        Arrays, lists (one level down: plans, tracks) and dicts are copied, the message-loss
+        stream too; the scenario, the policy and the other read-only parts are shared.
+        """
+        other = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray):
+                value = value.copy()
+            elif isinstance(value, list):
+                # plans, heard and tracks hold lists; the rest hold numbers or tuples
+                nested = bool(value) and isinstance(value[0], list)
+                value = [v.copy() for v in value] if nested else value.copy()
+            elif isinstance(value, dict):
+                value = dict(value)
+            elif isinstance(value, np.random.Generator):
+                bits = type(value.bit_generator)()
+                bits.state = value.bit_generator.state
+                value = np.random.Generator(bits)
+            setattr(other, name, value)
+        return other
+
+    # ---------------------------------------------------------------- learning
     def _news(self, i: int, t: float) -> None:
         self.sweep_start[i] = t
         self.news += 1
 
     def _sense(self, alive: np.ndarray) -> None:
+        """Alive robots (shape ``(a,)``) see the tasks within ``r``: new active ones, and known
+        ones now done (:meth:`_learn_done_many`); then their coverage cells.
+
+        All (robot, task) sightings are handled at once, as flat arrays: each robot changes
+        only its own rows, so this is what a loop over the robots did, news counts included.
+        """
         t = self.t
         near = self.task_tree.query_ball_point(self.pos[alive], self.config.obs_radius)
-        for i, ids in zip(alive, near, strict=True):
-            ids = np.asarray(ids, dtype=np.int64)
-            if len(ids) == 0:
-                continue
-            st = self.status[ids]
-            new = ids[(st == ACTIVE) & ~self.known[i, ids]]
-            if len(new):
-                self.known[i, new] = True
-                self._news(i, t)
-            self._learn_done(i, ids[(st == DONE) & self.known[i, ids]], t)
+        counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
+        ids = np.fromiter(chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
+        who = np.repeat(alive, counts)  # sightings: robot who[s] sees task ids[s]
+        st = self.status[ids]
+        new = (st == ACTIVE) & ~self.known[who, ids]
+        self.known[who[new], ids[new]] = True
+        self._news_many(np.unique(who[new]), t)
+        # completions seen of tasks it knew of and did not know done
+        done = (st == DONE) & self.known[who, ids] & ~self.known_done[who, ids]
+        self._learn_done_many(who[done], ids[done], t)
         if self.orders is not None:
             self._sense_robots(alive)
         seen = self.grid.in_view(self.pos[alive])
@@ -243,30 +332,51 @@ class World:
         cov[seen] = t
         self.coverage[alive] = cov
 
+    def _learn_done_many(self, who: np.ndarray, ids: np.ndarray, t: float) -> None:
+        """Robot ``who[s]`` learns that task ``ids[s]`` is done (shape ``(s,)`` each; pairs
+        distinct, not known done before).
+
+        Each robot learning something has news; one whose current target is among what it
+        learns, done by another robot, counts a target taken by others.
+        """
+        if len(who) == 0:
+            return
+        head = np.array([p[0] if p else -1 for p in self.plans], dtype=np.int64)
+        hit = ids == head[who]
+        self.taken += int((self.done_by[ids[hit]] != who[hit]).sum())
+        self.known_done[who, ids] = True
+        self.known[who, ids] = True
+        self._news_many(np.unique(who), t)
+
+    def _news_many(self, robots: np.ndarray, t: float) -> None:
+        """:meth:`_news` for each of ``robots`` (shape ``(a,)``, distinct)."""
+        self.sweep_start[robots] = t
+        self.news += len(robots)
+
     def _sense_robots(self, alive: np.ndarray) -> None:
         """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
 
         A robot seen at the same place on two steps running, not at its depot, has stopped
         where no policy with standing orders stops (they wait only at their depots): it is
-        taken for crashed. A wrong guess costs only help it did not need.
+        taken for crashed. A wrong guess costs only help it did not need. All (robot, robot)
+        sightings are handled at once, as in :meth:`_sense`.
         """
         t, dt = self.t, self.config.dt
         near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
-        for i, js in zip(alive, near, strict=True):
-            js = np.asarray([j for j in js if j != i], dtype=np.int64)
-            if len(js) == 0:
-                continue
-            p = self.pos[js]
-            still = (self._last_seen[i, js] >= t - dt - _EPS) & (
-                np.abs(self._seen_pos[i, js] - p).max(axis=1) < _EPS
-            )
-            away = np.abs(p - self.depots[js]).max(axis=1) > _EPS
-            new = js[still & away & ~self.known_crashed[i, js]]
-            if len(new):
-                self.known_crashed[i, new] = True
-                self._news(i, t)
-            self._last_seen[i, js] = t
-            self._seen_pos[i, js] = p
+        counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
+        js = np.fromiter(chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
+        who = np.repeat(alive, counts)
+        who, js = who[js != who], js[js != who]
+        p = self.pos[js]
+        still = (self._last_seen[who, js] >= t - dt - _EPS) & (
+            np.abs(self._seen_pos[who, js] - p).max(axis=1) < _EPS
+        )
+        away = np.abs(p - self.depots[js]).max(axis=1) > _EPS
+        new = still & away & ~self.known_crashed[who, js]
+        self.known_crashed[who[new], js[new]] = True
+        self._news_many(np.unique(who[new]), t)
+        self._last_seen[who, js] = t
+        self._seen_pos[who, js] = p
 
     def _communicate(self, alive: np.ndarray) -> list[list[int]]:
         heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
@@ -281,26 +391,37 @@ class World:
         keep = self.msg_rng.random(len(src)) >= self.config.message_loss
         src, dst = src[keep], dst[keep]
         self.delivered += len(src)
-        # everyone sends what it knew before the exchange: the result is order-free
-        known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
-        crashed = self.known_crashed[src].copy()
-        claim_by, claim_t = self.claim_by[src].copy(), self.claim_t[src].copy()
-        plans = [tuple(self.plans[s]) for s in src]
-        for k, (s, d) in enumerate(zip(src, dst, strict=True)):
-            heard[d].append(int(s))
-            new = known[k] & ~self.known[d]
-            if new.any():
-                self.known[d] |= new
-                self._news(d, self.t)
-            self._learn_done(d, np.flatnonzero(done[k]), self.t)
-            np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
-            if (crashed[k] & ~self.known_crashed[d]).any():
-                self.known_crashed[d] |= crashed[k]
-                self._news(d, self.t)
-            newer = claim_t[k] > self.claim_t[d]
-            self.claim_by[d, newer] = claim_by[k, newer]
-            self.claim_t[d, newer] = claim_t[k, newer]
-            self._sent_plans[(int(s), int(d))] = plans[k]
+        if len(src) == 0:
+            return heard
+        head = np.array([p[0] if p else -1 for p in self.plans], dtype=np.int64)
+        # everyone sends what it knew before the exchange: the result is order-free. One copy
+        # of each sender's rows, however many robots it reaches
+        senders, row = np.unique(src, return_inverse=True)
+        news, taken = _exchange(
+            row,
+            dst,
+            self.known[senders],
+            self.known_done[senders],
+            self.coverage[senders],
+            self.known_crashed[senders],
+            self.claim_by[senders],
+            self.claim_t[senders],
+            self.known,
+            self.known_done,
+            self.coverage,
+            self.known_crashed,
+            self.claim_by,
+            self.claim_t,
+            head,
+            self.done_by,
+        )
+        self.taken += int(taken)
+        self.news += int(news.sum())
+        self.sweep_start[news > 0] = self.t
+        plans = {s: tuple(self.plans[s]) for s in senders.tolist()}
+        for s, d in zip(src.tolist(), dst.tolist(), strict=True):
+            heard[d].append(s)
+            self._sent_plans[(s, d)] = plans[s]
         return heard
 
     # ---------------------------------------------------------------- planning
@@ -333,10 +454,7 @@ class World:
             neighbour_positions=npos,
             neighbour_depots=self.depots[nb],
             neighbour_plans=tuple(
-                np.array(
-                    self.plans[s] if central else self._sent_plans[(int(s), i)], dtype=np.int64
-                )
-                for s in nb
+                _ids(self.plans[s] if central else self._sent_plans[(int(s), i)]) for s in nb
             ),
             neighbour_links=links,
             silent_positions=silent_pos,
@@ -369,6 +487,7 @@ class World:
                 swept = bool((self.coverage[i] >= self.sweep_start[i]).all())
                 if not self.beacon and (swept or self.known_done[i].sum() == n):
                     self.going_home[i] = True
+                    self.local_rule_used = True
                 else:
                     self._leave_home(i)
                     if swept:
