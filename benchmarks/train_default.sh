@@ -7,7 +7,7 @@
 # is OUT_DIR/best.pt (best mean greedy makespan on the two fixed validation sets).
 set -euo pipefail
 OUT=${1:-runs/train_${MODEL:-default}}
-STEPS=${STEPS:-14000}
+STEPS=${STEPS:-28000}
 RESUME=False
 [ -f "$OUT/checkpoint.pt" ] && RESUME=True
 python - <<PY
