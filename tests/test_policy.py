@@ -78,18 +78,24 @@ def test_balanced_valid_deterministic_and_not_worse_than_greedy(depot):
     assert all(np.array_equal(x, y) for x, y in zip(a.routes, b.routes, strict=True))
 
 
-def test_balanced_prices_move_tasks_off_the_long_route():
-    from halo_vrp.policy import balanced_assignments
-
-    # most tasks prefer robot 0, and a route's length is its task count
-    n, m = 30, 3
-    scores = np.random.default_rng(0).normal(size=(1, n, m))
-    scores[..., 0] += 2.0
+def _skewed(n, m, seed, robot, bias):
+    """``log P`` (1, n, m) where most tasks prefer ``robot``, and a router whose route length is
+    the robot's task count (assign (T, n) -> lengths (T, m))."""
+    scores = np.random.default_rng(seed).normal(size=(1, n, m))
+    scores[..., robot] += bias
     logp = scores - np.log(np.exp(scores).sum(-1, keepdims=True))
 
     def counts(assign):
         return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
 
+    return logp, counts
+
+
+def test_balanced_prices_move_tasks_off_the_long_route():
+    from halo_vrp.policy import balanced_assignments
+
+    n, m = 30, 3
+    logp, counts = _skewed(n, m, seed=0, robot=0, bias=2.0)
     tried, lengths = balanced_assignments(logp, counts, rounds=8, step=1.0, decay=0.9, fine=0)
     assert tried.shape == (8, n) and lengths.shape == (8, m)
     np.testing.assert_array_equal(tried[0], logp[0].argmax(-1))  # round 0: the plain argmax
@@ -102,13 +108,7 @@ def test_fine_rounds_move_the_least_held_tasks_of_the_longest_route():
     from halo_vrp.policy import balanced_assignments
 
     n, m = 40, 4
-    scores = np.random.default_rng(1).normal(size=(1, n, m))
-    scores[..., 2] += 1.5
-    logp = scores - np.log(np.exp(scores).sum(-1, keepdims=True))
-
-    def counts(assign):
-        return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
-
+    logp, counts = _skewed(n, m, seed=1, robot=2, bias=1.5)
     tried, lengths = balanced_assignments(logp, counts, rounds=1, fine=1)
     assert tried.shape == (2, n)
     first, second = tried
