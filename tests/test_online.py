@@ -317,21 +317,7 @@ class _LoopWorld:
             self._last_seen[i, js] = t
             self._seen_pos[i, js] = p
 
-    def _communicate(self, alive: np.ndarray) -> list[list[int]]:
-        heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
-        if len(alive) < 2 or self.config.comm_radius <= 0:
-            return heard
-        pairs = world_module.cKDTree(self.pos[alive]).query_pairs(
-            self.config.comm_radius, output_type="ndarray"
-        )
-        if len(pairs) == 0:
-            return heard
-        src = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])]
-        dst = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])]
-        self.messages += len(src)
-        keep = self.msg_rng.random(len(src)) >= self.config.message_loss
-        src, dst = src[keep], dst[keep]
-        self.delivered += len(src)
+    def _deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
         # everyone sends what it knew before the exchange: the result is order-free
         known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
         crashed = self.known_crashed[src].copy()
@@ -352,7 +338,6 @@ class _LoopWorld:
             self.claim_by[d, newer] = claim_by[k, newer]
             self.claim_t[d, newer] = claim_t[k, newer]
             self._sent_plans[(int(s), int(d))] = plans[k]
-        return heard
 
 
 @pytest.mark.parametrize("policy", ["greedy", "cbba", "halo-prior"])

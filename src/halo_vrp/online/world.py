@@ -380,19 +380,32 @@ class World:
 
     def _communicate(self, alive: np.ndarray) -> list[list[int]]:
         heard: list[list[int]] = [[] for _ in range(self.config.num_robots)]
+        src, dst = self._messages(alive)
+        if len(src):
+            self._deliver(src, dst, heard)
+        return heard
+
+    def _messages(self, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Senders and receivers (shape ``(E,)`` each) of this step's delivered messages.
+
+        Every ordered pair of alive robots within ``tau`` is a message; each is lost with
+        probability ``p`` (the world's own stream). Counts sent and delivered messages.
+        """
+        none = np.zeros(0, dtype=np.int64)
         if len(alive) < 2 or self.config.comm_radius <= 0:
-            return heard
+            return none, none
         pairs = cKDTree(self.pos[alive]).query_pairs(self.config.comm_radius, output_type="ndarray")
         if len(pairs) == 0:
-            return heard
+            return none, none
         src = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])]
         dst = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])]
         self.messages += len(src)
         keep = self.msg_rng.random(len(src)) >= self.config.message_loss
-        src, dst = src[keep], dst[keep]
-        self.delivered += len(src)
-        if len(src) == 0:
-            return heard
+        self.delivered += int(keep.sum())
+        return src[keep], dst[keep]
+
+    def _deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
+        """Message ``e`` takes what robot ``src[e]`` knew before the exchange to ``dst[e]``."""
         head = np.array([p[0] if p else -1 for p in self.plans], dtype=np.int64)
         # everyone sends what it knew before the exchange: the result is order-free. One copy
         # of each sender's rows, however many robots it reaches
@@ -422,7 +435,6 @@ class World:
         for s, d in zip(src.tolist(), dst.tolist(), strict=True):
             heard[d].append(s)
             self._sent_plans[(s, d)] = plans[s]
-        return heard
 
     # ---------------------------------------------------------------- planning
     def _view(self, i: int, outstanding: np.ndarray, heard: list[int]) -> RobotView:
