@@ -185,6 +185,52 @@ def test_radio_split_shares_the_groups_tasks_consistently():
     assert alone[0].isdisjoint(alone[1]) and alone[0] | alone[1] == set(range(6))
 
 
+def test_the_groups_split_is_remembered_until_its_pool_gains_a_task(monkeypatch):
+    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75], [0.5, 0.45], [0.45, 0.6]])
+    memory: dict = {}
+
+    def view(position, ids) -> RobotView:
+        return _view(
+            position=np.asarray(position),
+            depot=roster[0],
+            task_ids=np.asarray(ids),
+            task_positions=tasks[ids],
+            neighbour_ids=np.array([1]),
+            neighbour_positions=np.array([[0.53, 0.5]]),
+            neighbour_depots=roster[1][None],
+            neighbour_plans=(np.zeros(0, np.int64),),
+            neighbour_links=np.zeros((1, 1), bool),
+            roster=roster,
+            num_tasks=6,
+            memory=memory,
+        )
+
+    policy = HaloOnline()
+    calls = []
+    split = HaloOnline.network_split
+    monkeypatch.setattr(
+        HaloOnline, "network_split", lambda self, v: calls.append(1) or split(self, v)
+    )
+    first = set(policy.share(view([0.5, 0.5], [0, 1, 2, 3, 4, 5])).tolist())
+    assert len(calls) == 1 and "split" in memory and 0 < len(first) < 6
+    # the robots moved and task 2 was done: the same group keeps its split, no network call
+    moved = view([0.3, 0.3], [0, 1, 3, 4, 5])
+    assert set(moved.task_ids[policy.share(moved)].tolist()) == first - {2}
+    assert len(calls) == 1
+    # a task new to the pool (here: one the remembered split has not seen) asks the network
+    memory["split"] = (memory["split"][0], memory["split"][1][1:], memory["split"][2][1:])
+    policy.share(moved)
+    assert len(calls) == 2
+    # so does another group, and a policy that does not remember splits does at every call
+    HaloOnline(remember_split=False).share(moved)
+    HaloOnline(remember_split=False).share(moved)
+    assert len(calls) == 4
+    other = replace(moved, neighbour_ids=np.array([2]))
+    policy.share(replace(other, roster=np.concatenate([roster, [[0.5, 0.9]]])))
+    assert len(calls) == 5
+
+
 def test_a_handed_over_task_stays_with_its_new_holder():
     # robot 1's plan last held task 0 (in robot 0's part): robot 0 leaves it, robot 1 keeps it
     claims = np.array([1, -1, -1, -1])

@@ -153,7 +153,7 @@ def sample_assignments(
     return draws.reshape(b, n, samples).transpose(1, 2)
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = None) -> np.ndarray:
     """Route lengths (B, M) of the greedy allocations of a batch of equal-size instances."""
     router = router or default_router()
@@ -168,7 +168,7 @@ def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = 
     return lengths
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def allocate(
     model: HaloNet,
     instance: Instance,

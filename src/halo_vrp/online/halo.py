@@ -122,6 +122,10 @@ class HaloOnline:
         its way); 0 turns it off.
     idle_help
         Without a prior: a robot with an empty share routes every known outstanding task.
+    remember_split
+        With a prior and the radio split: keep the group's split while the group stays the
+        same and its pool gains no task (:meth:`_group_split`); ``False``: split at every
+        replan.
     router
         Routes the ego robot's share; the numba router without kicks by default (replans are
         frequent and small).
@@ -135,6 +139,7 @@ class HaloOnline:
     split_guard: bool = True
     on_the_way: float = 0.5
     idle_help: bool = True
+    remember_split: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
     def __post_init__(self) -> None:
@@ -193,7 +198,7 @@ class HaloOnline:
         model = _shipped_model(self.weights)
         robots = np.concatenate([view.position[None], view.neighbour_positions])
         depots = np.concatenate([view.depot[None], view.neighbour_depots])
-        with torch.no_grad():
+        with torch.inference_mode():
             # infinite radii: inside the radio group every robot knows every task
             g = build_graph(
                 robots[None],
@@ -228,6 +233,33 @@ class HaloOnline:
         )
         return net if lengths[0].max() < lengths[1].max() - 1e-9 else kept
 
+    def _group_split(
+        self, view: RobotView, group: np.ndarray, pool: np.ndarray, holder: np.ndarray
+    ) -> np.ndarray:
+        """The robot each task of ``pool`` (indices into the view's tasks) goes to in the radio
+        group ``group`` (robot ids, the ego robot first), shape ``(p,)``.
+
+        With ``remember_split`` the split is decided when the group or its pool changes and
+        remembered (``view.memory``) while the same group stays together and its pool only
+        loses tasks (done ones): the robots have moved since, but the split they agreed on
+        stands, as a handover sticks. Measured at (100 robots, 1000 tasks), about half the
+        network calls of a run came with the group and pool of the robot's previous one.
+        """
+        ids = view.task_ids[pool]
+        memory = view.memory if self.remember_split else None
+        if memory is not None:
+            past = memory.get("split")
+            if past is not None and np.array_equal(past[0], group):
+                at = np.searchsorted(past[1], ids).clip(max=len(past[1]) - 1)
+                if (past[1][at] == ids).all():
+                    return past[2][at]
+        local = _restrict(view, pool)
+        split = self.guarded_split(local, holder) if self.split_guard else self.network_split(local)
+        to = group[split]
+        if memory is not None:
+            memory["split"] = (group, ids, to)  # ids ascending: view.task_ids are
+        return to
+
     def standing_orders(
         self, roster: np.ndarray, centres: np.ndarray, num_tasks: int
     ) -> StandingOrders | None:
@@ -261,13 +293,7 @@ class HaloOnline:
                 pool = np.flatnonzero(in_group | crashed)
                 mine = pool[:0]
                 if len(pool):
-                    local = _restrict(view, pool)
-                    split = (
-                        self.guarded_split(local, holder[pool])
-                        if self.split_guard
-                        else self.network_split(local)
-                    )
-                    mine = pool[split == 0]
+                    mine = pool[self._group_split(view, group, pool, holder[pool]) == view.robot]
                 return mine if len(mine) else np.flatnonzero(free & ~in_group)
             return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
         mine = self.network_share(view)

@@ -60,6 +60,10 @@ class RobotView:
         Shape ``(k,)``, int64: for each task, the robot whose plan last held it as far as the
         ego robot knows (its own plans, and others' plans heard directly or passed on), ``-1``
         for none.
+    memory
+        The ego robot's on-board memory: a dict that persists between its replans (the world
+        keeps one per robot), where a policy may keep what it decided before; ``None``: none.
+        Values put there must not be changed in place (a forked world copies the dict only).
     """
 
     time: float
@@ -81,6 +85,7 @@ class RobotView:
     num_tasks: int = 0
     crashed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     claims: np.ndarray | None = None
+    memory: dict | None = None
 
 
 @dataclass(frozen=True)

@@ -249,6 +249,7 @@ class World:
         # one known wins, and messages carry them on (RobotView.claims)
         self.claim_by = np.full((m, n), -1, dtype=np.int64)
         self.claim_t = np.full((m, n), -np.inf)
+        self.memory: list[dict] = [{} for _ in range(m)]  # each robot's (RobotView.memory)
         self.coverage = np.full((m, len(self.grid)), -np.inf)
         self.sweep_start = np.zeros(m)
         self.going_home = np.zeros(m, dtype=bool)
@@ -289,8 +290,8 @@ class World:
             if isinstance(value, np.ndarray):
                 value = value.copy()
             elif isinstance(value, list):
-                # plans, heard and tracks hold lists; the rest hold numbers or tuples
-                nested = bool(value) and isinstance(value[0], list)
+                # plans, heard and tracks hold lists, memory dicts; the rest numbers or tuples
+                nested = bool(value) and isinstance(value[0], list | dict)
                 value = [v.copy() for v in value] if nested else value.copy()
             elif isinstance(value, dict):
                 value = dict(value)
@@ -477,6 +478,7 @@ class World:
             num_tasks=self.config.num_tasks,
             crashed=np.flatnonzero(self.known_crashed[i]),
             claims=self.claim_by[i, ids],
+            memory=self.memory[i],
         )
 
     def _decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
