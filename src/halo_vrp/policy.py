@@ -44,7 +44,9 @@ BALANCE_ROUNDS = 24  # defaults of balanced decoding, chosen on generated instan
 BALANCE_FINE = 12  # fine rounds (module docstring), chosen on the same dev sets: better on each
 # (n = 1000 centre 2.669 -> 2.657, n = 99 m = 5 random depot 2.276 -> 2.269) at 1.4x the time,
 # more than 36 plain rounds; 24 fine rounds gave the same allocations as 12
-BALANCE_TURNS = 4
+BALANCE_TURNS = 8  # chosen on the same dev sets: 8 turns instead of 4 were better on 6 of 7
+# (n = 1000 one random depot 2.940 -> 2.921, n = 99 m = 5 2.241 -> 2.233, depot per robot n = 100
+# 1.355 -> 1.345; n = 1000 centre the same, 2.639 / 2.640) at twice the time; 12 no better than 8
 BALANCE_STEP = 8.0
 BALANCE_DECAY = 0.9
 
