@@ -13,7 +13,9 @@ depot), plus others' tasks that lie on its way (cheapest insertion under ``on_th
 When it hears radio neighbours, its local subgraph is itself, those neighbours and the tasks
 any of them holds; the ``online`` network splits it (SPEC section 4) and the split is kept
 where it shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else
-each keeps what it holds. It explores only its own part and waits at its depot with nothing
+each keeps what it holds; the robot remembers that split while it hears the same neighbours and
+their pool gains no task, so the network runs when the group or its work changes, not at every
+replan. It explores only its own part and waits at its depot with nothing
 to do. It takes another robot's task only when its own share is empty and that holder is
 overdue (``patience`` times the owner's expected route length has passed) or believed crashed
 (seen stopped away from its depot, or heard of), and explores the others' parts only after
