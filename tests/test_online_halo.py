@@ -106,6 +106,17 @@ def test_roster_prior_splits_by_owner_then_helps_the_overdue():
     assert set(policy.plan(late)) == {2, 3}
 
 
+def test_an_idle_robot_takes_the_known_tasks_close_to_it():
+    # robot 0 has done its part and stands at (0.75, 0.85); robot 1's tasks 2 and 3 lie 0.11
+    # and 0.18 away; a reach of 0.3 mean task spacings (1 / sqrt(4)) is 0.15
+    view = replace(_roster_view(0.0), task_ids=np.array([2, 3]), position=np.array([0.75, 0.85]))
+    view = replace(view, task_positions=_roster_view(0.0).task_positions[2:])
+    assert HaloOnline(idle_reach=0.3).plan(view).tolist() == [2]
+    assert len(HaloOnline(idle_reach=0).plan(view)) == 0
+    # a robot with tasks of its own does not reach for others'
+    assert set(HaloOnline(idle_reach=10).plan(_roster_view(0.0, robot=0))) == {0, 1}
+
+
 def test_roster_prior_is_a_partition_and_repeatable():
     from halo_vrp.online.prior import _prior, roster_prior
 

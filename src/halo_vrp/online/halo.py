@@ -18,7 +18,8 @@ their pool gains no task, so the network runs when the group or its work changes
 replan. It explores only its own part and waits at its depot with nothing
 to do. It takes another robot's task only when its own share is empty and that holder is
 overdue (``patience`` times the owner's expected route length has passed) or believed crashed
-(seen stopped away from its depot, or heard of), and explores the others' parts only after
+(seen stopped away from its depot, or heard of), or, with nothing else it may take, when the
+task is within ``idle_reach`` mean task spacings of it; it explores the others' parts only after
 ``patience`` times the longest expected route (a crashed robot's part at once): that is how
 the tasks of a crashed robot, or of an owner that never learns of them, get done. A robot that
 crashes while waiting at its depot is not spotted; its part waits until it is overdue.
@@ -124,6 +125,10 @@ class HaloOnline:
         its way); 0 turns it off.
     idle_help
         Without a prior: a robot with an empty share routes every known outstanding task.
+    idle_reach
+        With a prior: a robot with nothing it may take (its own share empty, no holder overdue)
+        takes the known tasks closer to it than this many mean task spacings ``1 / sqrt(N)``;
+        0 turns it off.
     remember_split
         With a prior and the radio split: keep the group's split while the group stays the
         same and its pool gains no task (:meth:`_group_split`); ``False``: split at every
@@ -141,6 +146,7 @@ class HaloOnline:
     split_guard: bool = True
     on_the_way: float = 0.5
     idle_help: bool = True
+    idle_reach: float = 1.0
     remember_split: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
@@ -321,6 +327,12 @@ class HaloOnline:
         mine = self.share(view)
         if len(mine) == 0 and self.idle_help and self.prior is None:
             mine = np.arange(len(view.task_ids))
+        if len(mine) == 0 and self.prior is not None and self.idle_reach > 0:
+            # idle: the known tasks close by are cheap to do, and their holder may be far off
+            spacing = 1 / math.sqrt(max(view.num_tasks, 1))
+            near = np.hypot(*(view.task_positions - view.position).T) < self.idle_reach * spacing
+            if near.any():  # routed without the tasks-on-the-way step below
+                return view.task_ids[self._route(view, np.flatnonzero(near))]
         if len(mine) == 0:
             return np.zeros(0, dtype=np.int64)
         route = self._route(view, mine)
