@@ -131,6 +131,17 @@ def test_roster_prior_is_a_partition_and_repeatable():
     assert (orders.roam_after >= orders.wake_times.max()).all()
 
 
+def test_roster_owner_is_the_nearest_virtual_task_owner():
+    from scipy.spatial import cKDTree
+
+    from halo_vrp.online.prior import roster_prior
+
+    prior = roster_prior(np.random.default_rng(3).random((12, 2)), 200)
+    pts = np.concatenate([np.random.default_rng(4).random((2000, 2)), [[0, 0], [1, 1], [0, 1]]])
+    nearest = cKDTree(prior.grid).query(pts)[1]
+    assert np.array_equal(prior.owners(pts), prior.labels[nearest])
+
+
 def test_bad_halo_options_are_refused():
     from halo_vrp.errors import HaloError
 

@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from halo_vrp.errors import HaloError
 
@@ -53,20 +52,28 @@ class RosterPrior:
         Shape ``(M,)``: each robot's route over its virtual tasks, depot to depot, times
         ``sqrt(num_tasks / G^2)`` (a tour through ``n`` uniform points grows as ``sqrt(n)``):
         about when the fleet expects robot ``i`` to be done with its share.
-    tree
-        A k-d tree over ``grid``, for :meth:`owners`.
+    side
+        ``G``: the grid has ``G`` virtual tasks per side, row-major in ``x`` then ``y``.
     """
 
     grid: np.ndarray
     labels: np.ndarray
     lengths: np.ndarray
-    tree: cKDTree
+    side: int
 
     def owners(self, points: np.ndarray) -> np.ndarray:
-        """Shape ``(n,)``, int64: the robot owning each of ``points`` (shape ``(n, 2)``)."""
+        """Shape ``(n,)``, int64: the robot owning each of ``points`` (shape ``(n, 2)``).
+
+        The nearest virtual task of a regular grid is the one of the cell a point falls in
+        (per axis, the nearest tick): an index computation instead of a k-d tree query, which
+        cost a third of a millisecond at every replan of a large run. A point halfway between
+        two ticks goes to the upper one (the k-d tree's choice there was arbitrary).
+        """
         if len(points) == 0:
             return np.zeros(0, dtype=np.int64)
-        return self.labels[self.tree.query(points)[1]]
+        cell = np.floor(np.asarray(points, dtype=np.float64) * self.side).astype(np.int64)
+        cell = cell.clip(0, self.side - 1)
+        return self.labels[cell[:, 0] * self.side + cell[:, 1]]
 
 
 def roster_prior(
@@ -106,4 +113,4 @@ def _prior(
         labels[np.asarray(route, dtype=np.int64)] = i
     # a rough scaling (the depot legs do not grow): exact when real and virtual counts match
     lengths = solution.route_lengths() * math.sqrt(max(num_tasks, 1) / len(grid))
-    return RosterPrior(grid, labels, lengths, cKDTree(grid))
+    return RosterPrior(grid, labels, lengths, side)
