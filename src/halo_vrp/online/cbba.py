@@ -49,14 +49,6 @@ def _distances(starts, ends, tasks):
 
 
 @nb.njit(cache=True, inline="always")
-def _to_task(u, t, i, dist, to_start, to_end):
-    """Distance from path node ``u`` (a task, or ``-1``: start, ``-2``: end) to task ``t``."""
-    if u >= 0:
-        return dist[u, t]
-    return to_start[i, t] if u == -1 else to_end[i, t]
-
-
-@nb.njit(cache=True, inline="always")
 def _leg(a, b, i, dist, to_start, to_end, start_end):
     """Length of the leg from path node ``a`` (a task or ``-1``) to ``b`` (a task or ``-2``)."""
     if a >= 0:
@@ -151,12 +143,17 @@ def _auction(starts, ends, tasks, links):
             aj = _leg(a, j, i, dist, to_start, to_end, start_end)
             jb = _leg(j, b, i, dist, to_start, to_end, start_end)
             legs[i, w], legs[i, w + 1] = aj, jb
+            # the rows of the distances from a, j and b to every task, picked once: looking
+            # each entry up through a branch on the node's kind cost 2.5x the whole update
+            row_a = dist[a] if a >= 0 else to_start[i]
+            row_b = dist[b] if b >= 0 else to_end[i]
+            row_j = dist[j]
             for t in range(k):
                 if not left[t]:
                     continue
-                dj = dist[j, t]
-                c1 = _to_task(a, t, i, dist, to_start, to_end) + dj - aj
-                c2 = dj + _to_task(b, t, i, dist, to_start, to_end) - jb
+                dj = row_j[t]
+                c1 = row_a[t] + dj - aj
+                c2 = dj + row_b[t] - jb
                 if where[i, t] == w:  # its cheapest edge is gone
                     # every other edge costs at least the old cheapest: a new edge below it
                     # is the cheapest of all, as a scan would find; else scan them all
