@@ -325,3 +325,28 @@ def test_guarded_split_never_lengthens_the_groups_longest_route():
         # the guard returns one of the two, the one with the shorter longest route
         assert np.array_equal(split, net) or np.array_equal(split, kept)
         assert longest["split"] <= min(longest["net"], longest["kept"]) + 1e-9
+
+
+def test_traced_network_matches_the_eager_one():
+    import math
+
+    import torch
+
+    from halo_vrp.graph import build_graph
+    from halo_vrp.online.halo import TRACED_MIN_TASKS, _shipped_model, _traced_model
+
+    for name in ("online", "default"):
+        model, traced = _shipped_model(name), _traced_model(name)
+        assert traced is not None
+        rng = np.random.default_rng(5)
+        for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (9, 40), (4, 333)):
+            g = build_graph(
+                rng.random((1, m, 2)),
+                rng.random((1, m, 2)),
+                rng.random((1, n, 2)),
+                tau=math.inf,
+                r=math.inf,
+                k=model.config.knn,
+            )
+            with torch.inference_mode():
+                assert torch.equal(traced(g), model(g)), (name, m, n)

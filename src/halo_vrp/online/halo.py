@@ -55,7 +55,8 @@ known there than its area share predicts made hidden 50 % worse (1.780 vs 1.753)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+import warnings
+from dataclasses import dataclass, field, fields, replace
 from functools import cache
 
 import numpy as np
@@ -92,6 +93,57 @@ def _shipped_model(name: str):
     return model
 
 
+@cache
+def _traced_model(name: str):
+    """``_shipped_model(name)`` traced by ``torch.jit.trace`` and frozen, or ``None``.
+
+    At batch 1 the network's forward is about 600 small ops, and in eager mode Python dispatch
+    is most of its ~8 ms; the frozen trace runs the same ops in 2.5x less time. The trace
+    records sizes as traced values, so it holds for any robot and task count except where
+    the forward branches on the task count in Python (no task; fewer than the two nearest
+    neighbours of the spacing estimate): it is used from :data:`TRACED_MIN_TASKS` tasks on.
+    It is checked against the eager model on shapes unlike the traced one, and not used on
+    any difference or if tracing fails (some custom checkpoint); results are bit-identical.
+    """
+    from halo_vrp.graph import GraphBatch, build_graph
+
+    model = _shipped_model(name)
+    names = [f.name for f in fields(GraphBatch)]
+
+    class _Forward(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = model
+
+        def forward(self, *tensors):
+            return self.net(GraphBatch(*tensors))
+
+    def graph(m: int, n: int, seed: int):
+        rng = np.random.default_rng(seed)
+        xy = rng.random((3, m + n, 2))
+        return build_graph(xy[None, 0, :m], xy[None, 1, :m], xy[None, 2, m:], k=model.config.knn)
+
+    try:
+        # the trace warns about those Python branches (the check below is what guards them),
+        # and torch 2.13 calls tracing deprecated (were it gone, the eager model runs)
+        with torch.inference_mode(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            sample = graph(3, 24, 0)
+            traced = torch.jit.trace(
+                _Forward().eval(), tuple(getattr(sample, k) for k in names), check_trace=False
+            )
+            traced = torch.jit.freeze(traced.eval())
+            for m, n, seed in ((2, TRACED_MIN_TASKS, 1), (7, 150, 2)):
+                g = graph(m, n, seed)
+                if not torch.equal(traced(*(getattr(g, k) for k in names)), model(g)):
+                    return None
+    except Exception:  # noqa: BLE001 - any failure to trace just means the eager model
+        return None
+    return lambda g: traced(*(getattr(g, k) for k in names))
+
+
+TRACED_MIN_TASKS = 2
 PRIORS = ("halo", "sweep")
 
 
@@ -216,7 +268,9 @@ class HaloOnline:
                 r=math.inf,
                 k=model.config.knn,
             )
-            return model(g)[0].argmax(-1).numpy()  # (k,): robot index in the group
+            traced = _traced_model(self.weights) if len(view.task_ids) >= TRACED_MIN_TASKS else None
+            logp = model(g) if traced is None else traced(g)
+            return logp[0].argmax(-1).numpy()  # (k,): robot index in the group
 
     def guarded_split(self, view: RobotView, holder: np.ndarray) -> np.ndarray:
         """The network's split of the radio group's tasks if it shortens the group's longest
