@@ -93,6 +93,9 @@ def _shipped_model(name: str):
     return model
 
 
+TRACED_MIN_TASKS = 2  # the traced network is used from this many tasks on (_traced_model)
+
+
 @cache
 def _traced_model(name: str):
     """``_shipped_model(name)`` traced by ``torch.jit.trace`` and frozen, or ``None``.
@@ -143,7 +146,6 @@ def _traced_model(name: str):
     return lambda g: traced(*(getattr(g, k) for k in names))
 
 
-TRACED_MIN_TASKS = 2
 PRIORS = ("halo", "sweep")
 
 
