@@ -239,7 +239,7 @@ def _outcome_fields(outcome):
     return {k: "nan" if isinstance(v, float) and math.isnan(v) else v for k, v in d.items()}
 
 
-@pytest.mark.parametrize("policy", ["greedy", "own-route", "cbba"])
+@pytest.mark.parametrize("policy", ["greedy", "own-route", "cbba", "halo"])
 def test_forked_worlds_match_separate_runs(policy):
     from halo_vrp.online.simulate import _run_forked
     from halo_vrp.online.world import Scenario, World
@@ -259,8 +259,12 @@ class _LoopWorld:
     """Mixin: the per-robot and per-message loops the world's vectorised and compiled
     sensing and messaging replaced, kept as the reference they must match."""
 
-    def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
-        ids = ids[~self.known_done[i, ids]]
+    def _learn_done(self, i: int, ids: np.ndarray, t: float, bounds=None) -> None:
+        """``bounds``: when each of ``ids`` was done as the teller knew (``None``: by sight)."""
+        if bounds is not None:  # a message: every bound it carries may tighten one known
+            np.minimum.at(self.done_t[i], ids, bounds)
+        fresh = ~self.known_done[i, ids]
+        ids = ids[fresh]
         if len(ids) == 0:
             return
         plan = self.plans[i]
@@ -268,6 +272,8 @@ class _LoopWorld:
             self.taken += 1
         self.known_done[i, ids] = True
         self.known[i, ids] = True
+        if bounds is None:
+            self.done_t[i, ids] = t
         self._news(i, t)
 
     def _sense(self, alive: np.ndarray) -> None:
@@ -310,9 +316,12 @@ class _LoopWorld:
                 np.abs(self._seen_pos[i, js] - p).max(axis=1) < world_module._EPS
             )
             away = np.abs(p - self.depots[js]).max(axis=1) > world_module._EPS
+            if not self.beacon and self.orders.rally is not None:
+                away &= np.abs(p - self.orders.rally).max(axis=1) > world_module._EPS
             new = js[still & away & ~self.known_crashed[i, js]]
             if len(new):
                 self.known_crashed[i, new] = True
+                self.crash_t[i] = t
                 self._news(i, t)
             self._last_seen[i, js] = t
             self._seen_pos[i, js] = p
@@ -322,6 +331,7 @@ class _LoopWorld:
         known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
         crashed = self.known_crashed[src].copy()
         claim_by, claim_t = self.claim_by[src].copy(), self.claim_t[src].copy()
+        done_t = self.done_t[src].copy()
         plans = [tuple(self.plans[s]) for s in src]
         for k, (s, d) in enumerate(zip(src, dst, strict=True)):
             heard[d].append(int(s))
@@ -329,10 +339,12 @@ class _LoopWorld:
             if new.any():
                 self.known[d] |= new
                 self._news(d, self.t)
-            self._learn_done(d, np.flatnonzero(done[k]), self.t)
+            ids = np.flatnonzero(done[k])
+            self._learn_done(d, ids, self.t, done_t[k, ids])
             np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
             if (crashed[k] & ~self.known_crashed[d]).any():
                 self.known_crashed[d] |= crashed[k]
+                self.crash_t[d] = self.t
                 self._news(d, self.t)
             newer = claim_t[k] > self.claim_t[d]
             self.claim_by[d, newer] = claim_by[k, newer]
@@ -355,3 +367,41 @@ def test_world_matches_reference_loops(policy):
         assert a == b
         assert worlds[0].news == worlds[1].news
         assert worlds[0].sweep_start.tolist() == worlds[1].sweep_start.tolist()
+
+
+def test_local_proof_runs_from_the_last_time_a_task_may_have_appeared():
+    from halo_vrp.online.world import World
+
+    def proof_start(hidden, done_t, crash_t=0.0):
+        world = World(SimConfig(2, 10, hidden=hidden, seed=0), OwnRoute(), beacon=False)
+        known = np.isfinite(done_t)
+        world.known[0], world.known_done[0], world.done_t[0] = known, known, done_t
+        world.crash_t[0] = crash_t
+        return world._proof_start(0)
+
+    bounds = np.array([0.4, 0.1, 0.9, 0.3] + [np.inf] * 6)
+    # nothing hidden: no task can appear after the start, whatever completions it learns of
+    assert proof_start(0.0, bounds) == 0.0
+    # three hidden tasks, four known completions: the third-earliest one spawned the last
+    assert proof_start(0.3, bounds) == 0.4
+    # five hidden tasks, four known: another may still appear; from the latest known one
+    assert proof_start(0.5, bounds) == 0.9
+    assert proof_start(0.5, np.full(10, np.inf)) == 0.0
+    # a crash it learned of restarts the proof
+    assert proof_start(0.0, bounds, crash_t=1.5) == 1.5
+
+
+def test_messages_carry_when_tasks_were_done():
+    from halo_vrp.online.world import World
+
+    world = World(SimConfig(3, 10, comm_radius=0.2, seed=0), OwnRoute(), beacon=False)
+    world.pos[:] = [0.5, 0.5]
+    world.t = 2.0
+    world.known[0, 4] = world.known_done[0, 4] = True
+    world.done_t[0, 4] = 0.7  # robot 0 did it then
+    world.known[1, 4] = world.known_done[1, 4] = True
+    world.done_t[1, 4] = 1.5  # robot 1 saw it gone then
+    world._communicate(np.arange(3))
+    # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
+    assert world.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
+    assert world.known_done[2, 4]

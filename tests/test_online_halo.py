@@ -350,3 +350,21 @@ def test_traced_network_matches_the_eager_one():
             )
             with torch.inference_mode():
                 assert torch.equal(traced(g), model(g)), (name, m, n)
+
+
+def test_rally_changes_only_the_ending_without_beacon():
+    from halo_vrp.online.world import World
+
+    cfg = SimConfig(6, 40, seed=2)
+    a, b = simulate(cfg, HaloOnline(rally=True)), simulate(cfg, HaloOnline(rally=False))
+    for r in (a, b):
+        assert r.complete and r.tasks_completed == 40
+    # the beacon world waits at the depots either way
+    assert (a.makespan, a.completion_time) == (b.makespan, b.completion_time)
+    # without it, robots with nothing to do wait together at the centre of the square
+    world = World(cfg, HaloOnline(rally=True), beacon=False, trace=True)
+    world.run()
+    assert any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)
+    world = World(cfg, HaloOnline(rally=True), beacon=True, trace=True)
+    world.run()
+    assert not any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)

@@ -9,22 +9,23 @@ greedy) on a grid of virtual tasks, then a fixed number of min-max polish iterat
 *holder* is the robot whose plan last held it, as far as the ego robot knows (plans travel in
 messages and are passed on, :attr:`RobotView.claims`), else its owner in the prior: a handover
 sticks after the robots part. Alone, a robot routes the tasks it holds (position -> share ->
-depot), plus others' tasks that lie on its way (cheapest insertion under ``on_the_way``).
-When it hears radio neighbours, its local subgraph is itself, those neighbours and the tasks
-any of them holds; the ``online`` network splits it (SPEC section 4) and the split is kept
-where it shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else
-each keeps what it holds; the robot remembers that split while it hears the same neighbours and
-their pool gains no task, so the network runs when the group or its work changes, not at every
-replan. It explores only its own part and waits at its depot with nothing
-to do. It takes another robot's task only when its own share is empty and that holder is
-overdue (``patience`` times the owner's expected route length has passed) or believed crashed
-(seen stopped away from its depot, or heard of), or, with nothing else it may take, when the
-task is within ``idle_reach`` mean task spacings of it; it explores the others' parts only after
-``patience`` times the longest expected route (a crashed robot's part at once): that is how
-the tasks of a crashed robot, or of an owner that never learns of them, get done. A robot that
-crashes while waiting at its depot is not spotted; its part waits until it is overdue.
-``halo-prior`` is the same without the radio split (the prior alone decides), ``roster`` that
-with the sweep construction in place of the network, so the network's part stays visible.
+depot), plus others' tasks that lie on its way (cheapest insertion under ``on_the_way``). When
+it hears radio neighbours, its local subgraph is itself, those neighbours and the tasks any of
+them holds; the ``online`` network splits it (SPEC section 4) and the split is kept where it
+shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else each keeps
+what it holds; the robot remembers that split while it hears the same neighbours and their pool
+gains no task, so the network runs when the group or its work changes, not at every replan. It
+explores only its own part and waits at its depot with nothing to do (without the beacon, at the
+centre of the square: ``rally``). It takes another robot's task only when its own share is empty
+and that holder is overdue (``patience`` times the owner's expected route length has passed) or
+believed crashed (seen stopped away from its depot, or heard of), or, with nothing else it may
+take, when the task is within ``idle_reach`` mean task spacings of it; it explores the others'
+parts only after ``patience`` times the longest expected route (a crashed robot's part at once):
+that is how the tasks of a crashed robot, or of an owner that never learns of them, get done. A
+robot that crashes while waiting at its depot is not spotted; its part waits until it is
+overdue. ``halo-prior`` is the same without the radio split (the prior alone decides),
+``roster`` that with the sweep construction in place of the network, so the network's part stays
+visible.
 
 ``halo-local`` (and ``halo-radio``, without silent nodes): the ego robot builds its local
 subgraph with the shared graph builder (:func:`halo_vrp.graph.build_graph`) from itself and the
@@ -187,6 +188,12 @@ class HaloOnline:
         With a prior and the radio split: keep the group's split while the group stays the
         same and its pool gains no task (:meth:`_group_split`); ``False``: split at every
         replan.
+    rally
+        With a prior, in a world without the beacon (the local rule): a robot with nothing to
+        do waits at the centre of the square instead of at its depot. The robots part the
+        square, so alone each would have to sweep all of it to learn that the mission is over;
+        waiting together they pool what each saw of its own part. With the beacon they wait at
+        their depots (``False``: in both worlds).
     router
         Routes the ego robot's share; the numba router without kicks by default (replans are
         frequent and small).
@@ -202,6 +209,7 @@ class HaloOnline:
     idle_help: bool = True
     idle_reach: float = 1.0
     remember_split: bool = True
+    rally: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
     def __post_init__(self) -> None:
@@ -333,7 +341,8 @@ class HaloOnline:
         prior = roster_prior(roster, num_tasks, self.prior)
         cells = prior.owners(centres)[None] == np.arange(len(roster))[:, None]
         due = self.patience * prior.lengths
-        return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due))
+        rally = np.array([0.5, 0.5]) if self.rally else None
+        return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due), rally)
 
     def share(self, view: RobotView) -> np.ndarray:
         """Indices into ``view.task_ids`` the ego robot takes, shape ``(j,)``, ascending."""

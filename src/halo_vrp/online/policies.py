@@ -105,11 +105,15 @@ class StandingOrders:
     wake_times
         Shape ``(k,)``: times at which every robot replans even if it learned nothing (a plan
         that depends on the clock).
+    rally
+        Shape ``(2,)`` or ``None``: in a world without the beacon (the local rule), where a
+        robot waits instead of its depot, so that waiting robots meet and pool what they saw.
     """
 
     cells: np.ndarray
     roam_after: np.ndarray
     wake_times: np.ndarray
+    rally: np.ndarray | None = None
 
 
 class Policy(Protocol):

@@ -14,8 +14,9 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
     """Run the mission of ``config`` under ``policy`` with and without the beacon.
 
     The two endings (see :mod:`halo_vrp.online.world`) are two worlds over the same scenario
-    (depots, tasks, crashes, message-loss stream); they agree until a robot first goes home by
-    the local rule, so for the shipped stateless policies without a trace that shared prefix is
+    (depots, tasks, crashes, message-loss stream); they agree until their endings part (a robot
+    goes home by the local rule, or waits at a rally point where the beacon world's robot waits
+    at its depot), so for the shipped stateless policies without a trace that shared prefix is
     simulated once (:func:`_run_forked`). ``makespan`` and ``completion_time`` come from the
     beacon world, ``makespan_local`` and ``completion_time_local`` from the other; every other
     measure, and the trace, from the world ``config.beacon`` names.
@@ -89,20 +90,20 @@ def _stateless(policy: Policy) -> bool:
 def _run_forked(config: SimConfig, policy: Policy, scenario: Scenario) -> tuple[Outcome, Outcome]:
     """The beacon world's and the local-rule world's outcomes, the shared prefix run once.
 
-    The two worlds make the same moves until a robot first goes home by the local rule
-    (``World.local_rule_used``) or the last task is done (the beacon ends the mission): the
-    ending only matters there. So one world runs with the local rule, keeping a fork of itself
-    from the start of each step; at the first step where the endings part, the beacon world
-    goes on from that step's fork, and the local world from where it is. Same outcomes as two
-    separate runs, bit for bit, for about the cost of the longer one alone.
+    The two worlds make the same moves until their endings part (``World.endings_parted``: a
+    robot goes home by the local rule, or waits at a rally point) or the last task is done (the
+    beacon ends the mission): the ending only matters there. So one world runs with the local
+    rule, keeping a fork of itself from the start of each step; at the first step where the
+    endings part, the beacon world goes on from that step's fork, and the local world from
+    where it is. Same outcomes as two separate runs, bit for bit, for about the cost of the
+    longer one alone when the endings part late.
     """
     local = World(config, policy, beacon=False, scenario=scenario)
     while True:
         before = local.fork()
         local.begin_step()
-        parted = local.local_rule_used
-        outcome = local.end_step()
-        if parted or local.completed == config.num_tasks or outcome is not None:
+        outcome = local.end_step()  # the endings may part in either half of the step
+        if local.endings_parted or local.completed == config.num_tasks or outcome is not None:
             break
     before.beacon = True
     with_beacon = before.run()

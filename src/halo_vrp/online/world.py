@@ -6,12 +6,14 @@ One :class:`World` is one mission under one of two endings:
   task is done a beacon reaches every alive robot at that exact moment and each drives straight
   home. The run stops there and the homing legs are computed exactly.
 - ``beacon=False`` (the local rule): robot ``i`` goes home when it knows no outstanding task and
-  either it knows all ``N`` tasks done, or it has finished a coverage sweep begun when it last
-  learned of a new task or of a completion (it looked everywhere and found nothing). It keeps
-  sensing and listening at home and leaves again if it learns of an outstanding task or of a
-  completion. The run stops when every task is done and every alive robot is home; if every
-  alive robot is home (two steps running, nothing learned) with tasks left, it stops flagged
-  ``"incomplete"``. Either world stops flagged ``"max_time"`` at ``config.max_time``.
+  either it knows all ``N`` tasks done, or its coverage (its own sightings and what messages
+  told it) shows every cell seen since the last moment a task may have appeared as far as it
+  knows (it looked everywhere and found nothing; :meth:`World._proof_start`): tasks appear only
+  at the start and at the first ``H`` completions, and messages carry when each known task was
+  done. It keeps sensing and listening at home and leaves again if it learns of an outstanding
+  task or of a completion. The run stops when every task is done and every alive robot is
+  home; if every alive robot is home (two steps running, nothing learned) with tasks left, it
+  stops flagged ``"incomplete"``. Either world stops flagged ``"max_time"`` at ``config.max_time``.
 
 A step at time ``t``: crashed robots drop out; every alive robot senses (tasks within ``r``, and
 the places of known tasks now gone), then alive robots within ``tau`` swap what they knew at the
@@ -144,17 +146,20 @@ def _ids(seq) -> np.ndarray:
 
 @nb.njit(cache=True)
 def _exchange(
-    row, dst, s_known, s_done, s_cov, s_crashed, s_claim_by, s_claim_t,
-    known, known_done, coverage, crashed, claim_by, claim_t, head, done_by,
+    row, dst, s_known, s_done, s_cov, s_crashed, s_claim_by, s_claim_t, s_done_t,
+    known, known_done, coverage, crashed, claim_by, claim_t, done_t, crash_t, head, done_by, now,
 ):  # fmt: skip
     """Deliver the messages ``e`` to robot ``dst[e]`` (shape ``(E,)``) in order, in place.
 
     ``s_*[row[e]]`` is the sender's row as it was before the exchange (``s_*`` of shape ``(S,
     N)``, ``(S, C)`` or ``(S, M)``, one row per sender); ``known`` ... ``claim_t`` the fleet's
     knowledge (shape ``(M, N)``, ``(M, C)``, ``(M, M)``), updated as
-    :meth:`World._communicate` describes; ``head`` (shape ``(M,)``) each robot's current
-    target, ``-1`` for none. Returns each robot's count of news (shape ``(M,)``: messages that
-    taught it tasks, completions or crashes) and the count of targets learned taken by others.
+    :meth:`World._communicate` describes; ``s_done_t`` / ``done_t`` the bounds on when known
+    tasks were done and ``crash_t`` (shape ``(M,)``) when each robot last learned of a crash
+    (:attr:`World.done_t`, :attr:`World.crash_t`); ``head`` (shape ``(M,)``) each robot's
+    current target, ``-1`` for none; ``now`` the time. Returns each robot's count of news
+    (shape ``(M,)``: messages that taught it tasks, completions or crashes) and the count of
+    targets learned taken by others.
 
     Compiled because a large fleet exchanges hundreds of messages a step, each touching rows of
     ``N`` entries, and the Python loop over them was a quarter of a run. Message by message it
@@ -171,14 +176,16 @@ def _exchange(
                 known[d, j] = True
                 new = True
         news[d] += new
-        # the completions it learns (World._learn_done_many)
+        # the completions it learns (World._learn_done_many), and the bounds on when
         new, hit = False, False
         for j in range(n):
-            if s_done[k, j] and not known_done[d, j]:
-                new = True
-                hit |= j == head[d]
-                known_done[d, j] = True
-                known[d, j] = True
+            if s_done[k, j]:
+                if not known_done[d, j]:
+                    new = True
+                    hit |= j == head[d]
+                    known_done[d, j] = True
+                    known[d, j] = True
+                done_t[d, j] = min(done_t[d, j], s_done_t[k, j])
         if new:
             taken += hit and done_by[head[d]] != d
             news[d] += 1
@@ -190,6 +197,7 @@ def _exchange(
             if s_crashed[k, j] and not crashed[d, j]:
                 crashed[d, j] = True
                 new = True
+                crash_t[d] = now
         news[d] += new
         # the newest claim wins
         for j in range(n):
@@ -252,6 +260,12 @@ class World:
         self.memory: list[dict] = [{} for _ in range(m)]  # each robot's (RobotView.memory)
         self.coverage = np.full((m, len(self.grid)), -np.inf)
         self.sweep_start = np.zeros(m)
+        # what the local rule's proof reads (_proof_start): done_t[i, j] bounds when task j was
+        # done as far as robot i knows (its doer's time, carried by messages, else when a robot
+        # saw it gone), crash_t[i] is when i last learned of a crash
+        self.done_t = np.full((m, n), np.inf)
+        self.crash_t = np.zeros(m)
+        self.done_time = np.full(n, np.inf)  # when each task was done (the world's truth)
         self.going_home = np.zeros(m, dtype=bool)
         self.at_home = np.zeros(m, dtype=bool)
         self.home_time = np.zeros(m)
@@ -261,8 +275,10 @@ class World:
         self.replan_ms: list[float] = []
         self.messages = self.delivered = self.duplicates = self.taken = 0
         self.news = 0
-        # set when a robot first goes home by the local rule: until then both endings agree
-        self.local_rule_used = False
+        # set when the endings first part: a robot goes home by the local rule, or waits at the
+        # rally point where the beacon world's robot would wait at its depot (StandingOrders);
+        # until then both worlds agree
+        self.endings_parted = False
         self.trace = trace
         self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
         self.completions: list[tuple[int, int, float, float, float]] = []
@@ -347,6 +363,7 @@ class World:
         self.taken += int((self.done_by[ids[hit]] != who[hit]).sum())
         self.known_done[who, ids] = True
         self.known[who, ids] = True
+        self.done_t[who, ids] = t  # seen gone now (pairs not known done: no bound yet)
         self._news_many(np.unique(who), t)
 
     def _news_many(self, robots: np.ndarray, t: float) -> None:
@@ -357,10 +374,10 @@ class World:
     def _sense_robots(self, alive: np.ndarray) -> None:
         """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
 
-        A robot seen at the same place on two steps running, not at its depot, has stopped
-        where no policy with standing orders stops (they wait only at their depots): it is
-        taken for crashed. A wrong guess costs only help it did not need. All (robot, robot)
-        sightings are handled at once, as in :meth:`_sense`.
+        A robot seen at the same place on two steps running, not at its depot (nor, without
+        the beacon, at the rally point), has stopped where no policy with standing orders
+        stops (they wait only there): it is taken for crashed. A wrong guess costs only help it
+        did not need. All (robot, robot) sightings are handled at once, as in :meth:`_sense`.
         """
         t, dt = self.t, self.config.dt
         near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
@@ -373,8 +390,11 @@ class World:
             np.abs(self._seen_pos[who, js] - p).max(axis=1) < _EPS
         )
         away = np.abs(p - self.depots[js]).max(axis=1) > _EPS
+        if not self.beacon and self.orders.rally is not None:  # robots wait there too
+            away &= np.abs(p - self.orders.rally).max(axis=1) > _EPS
         new = still & away & ~self.known_crashed[who, js]
         self.known_crashed[who[new], js[new]] = True
+        self.crash_t[who[new]] = t
         self._news_many(np.unique(who[new]), t)
         self._last_seen[who, js] = t
         self._seen_pos[who, js] = p
@@ -420,14 +440,18 @@ class World:
             self.known_crashed[senders],
             self.claim_by[senders],
             self.claim_t[senders],
+            self.done_t[senders],
             self.known,
             self.known_done,
             self.coverage,
             self.known_crashed,
             self.claim_by,
             self.claim_t,
+            self.done_t,
+            self.crash_t,
             head,
             self.done_by,
+            self.t,
         )
         self.taken += int(taken)
         self.news += int(news.sum())
@@ -487,6 +511,7 @@ class World:
             # task, and each robot's view holds every other alive robot as a neighbour
             self.known[alive] |= self.status != HIDDEN
             self.known_done[alive] |= self.status == DONE
+            self.done_t[alive] = self.done_time
         outstanding = self.known & ~self.known_done
         changed = (outstanding != self.planned_for).any(axis=1)
         if self._wakes and self._wakes[0] <= self.t:
@@ -499,9 +524,12 @@ class World:
                 self.plans[i] = []
                 self.planned_for[i] = False
                 swept = bool((self.coverage[i] >= self.sweep_start[i]).all())
-                if not self.beacon and (swept or self.known_done[i].sum() == n):
+                if not self.beacon and (
+                    self.known_done[i].sum() == n
+                    or (self.coverage[i] >= self._proof_start(i)).all()
+                ):
                     self.going_home[i] = True
-                    self.local_rule_used = True
+                    self.endings_parted = True
                 else:
                     self._leave_home(i)
                     if swept:
@@ -525,6 +553,28 @@ class World:
             self.claim_t[i, plan] = self.t
             self.heard_sig[i] = sig
 
+    def _proof_start(self, i: int) -> float:
+        """Since when robot ``i``'s coverage must show no task for it to know none is left.
+
+        A task appears only at the start or at one of the first ``H`` completions (``H`` the
+        mission's hidden count, known to robots as ``N`` is): it was visible in any cell seen
+        after it appeared, until done. So the proof runs from the last time a task may have
+        appeared as far as ``i`` knows: with ``H`` known completions whose bounds are at most
+        ``b``, the ``H``-th completion happened by ``b``; with fewer, the latest known
+        completion (later ones are unknown to it, and the rule is a best effort there). A crash
+        it learned of restarts the proof (a crashed robot's tasks may be anywhere).
+        """
+        hidden = self.config.num_tasks - self.config.num_initial
+        start = float(self.crash_t[i])
+        if hidden == 0:
+            return start
+        bounds = self.done_t[i, self.known_done[i]]
+        if len(bounds) == 0:
+            return start
+        if len(bounds) >= hidden:
+            return max(start, float(np.partition(bounds, hidden - 1)[hidden - 1]))
+        return max(start, float(bounds.max()))
+
     def _leave_home(self, i: int) -> None:
         self.going_home[i] = False
         self.at_home[i] = False
@@ -546,7 +596,8 @@ class World:
                     todo = self._todo(i, t)
                     here = np.array([x, y])
                     # nothing of its own left to explore before it may roam: wait at the depot
-                    explore = self.depots[i] if todo is None else self.grid.nearest(here, todo)
+                    # (or, without the beacon, at the rally point)
+                    explore = self._wait_at(i) if todo is None else self.grid.nearest(here, todo)
                     if explore is None:
                         break
                 target = explore
@@ -571,14 +622,34 @@ class World:
         self.pos[i] = (x, y)
         return points
 
+    def _wait_at(self, i: int) -> np.ndarray:
+        """Where robot ``i`` waits with nothing of its own to explore before it may roam."""
+        rally = None if self.orders is None else self.orders.rally
+        if self.beacon or rally is None:
+            return self.depots[i]
+        self.endings_parted = True  # the beacon world's robot waits at its depot
+        return rally
+
     def _todo(self, i: int, t: float) -> np.ndarray | None:
-        """Cells robot ``i`` explores toward, shape ``(C,)`` bool; ``None``: wait at the depot.
+        """Cells robot ``i`` explores toward, shape ``(C,)`` bool; ``None``: wait (``_wait_at``).
 
         Those not seen since its sweep began, else those not in view now (it keeps patrolling).
         With standing orders, its own cells first; before it may roam only its own unseen ones,
-        and none left means waiting at the depot.
+        and none left means waiting. Without the beacon, under standing orders with a rally
+        point, "unseen" means not seen since the local rule's proof start (:meth:`_proof_start`):
+        the robot explores what it needs to know the mission over, and the endings part where
+        that differs from what the beacon world's robot explores.
         """
-        fresh = self.coverage[i] < self.sweep_start[i]
+        todo = self._explore(i, t, self.coverage[i] < self.sweep_start[i])
+        if self.beacon or self.orders is None or self.orders.rally is None:
+            return todo
+        local = self._explore(i, t, self.coverage[i] < self._proof_start(i))
+        if (todo is None) != (local is None) or (todo is not None and (todo != local).any()):
+            self.endings_parted = True
+        return local
+
+    def _explore(self, i: int, t: float, fresh: np.ndarray) -> np.ndarray | None:
+        """:meth:`_todo` with ``fresh`` (shape ``(C,)``) the cells not yet seen."""
         if self.orders is not None:
             # a crashed robot's cells are everyone's to explore
             own = self.orders.cells[i] | self.orders.cells[self.known_crashed[i]].any(axis=0)
@@ -596,6 +667,7 @@ class World:
             if self.status[j] == ACTIVE:
                 self.status[j] = DONE
                 self.done_by[j] = i
+                self.done_time[j] = t
                 self.completed += 1
                 self.last_completion = t
                 self.completions.append((j, i, t, float(self.tasks[j, 0]), float(self.tasks[j, 1])))
@@ -606,6 +678,7 @@ class World:
                 self.duplicates += 1
                 self.taken += 1
             self.known_done[i, j] = True
+            self.done_t[i, j] = min(self.done_t[i, j], t)
             self.planned_for[i, j] = False
             self._news(i, t)
 
