@@ -1,5 +1,6 @@
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -199,6 +200,26 @@ def test_cbba_disconnected_robots_plan_alone():
     got = auction(starts, starts, tasks, np.zeros((3, 3), dtype=bool))
     # unlinked robots each take what they bid best on; no task is lost or doubled
     assert sorted(sum(got, [])) == list(range(8))
+
+
+def test_cbba_past_awards_stand_unless_it_has_nothing():
+    from halo_vrp.online.cbba import CBBA
+
+    tasks = np.array([[0.1, 0.5], [0.9, 0.5], [0.8, 0.6]])
+    view = RobotView(
+        time=1.0,
+        robot=0,
+        position=np.array([0.5, 0.5]),
+        depot=np.array([0.5, 0.5]),
+        task_ids=np.array([3, 4, 5]),
+        task_positions=tasks,
+        claims=np.array([7, 0, -1]),  # task 3 last claimed by robot 7, out of radio range
+    )
+    assert sorted(CBBA().plan(view).tolist()) == [4, 5]
+    assert sorted(CBBA(sticky=False).plan(view).tolist()) == [3, 4, 5]
+    # everything it knows is held by others: it takes it all rather than idle
+    held = replace(view, claims=np.array([7, 7, 8]))
+    assert sorted(CBBA().plan(held).tolist()) == [3, 4, 5]
 
 
 def test_cbba_runs_in_the_simulator():

@@ -213,17 +213,41 @@ class CBBA:
     The ego robot runs the whole auction for its group (it knows their positions and depots
     from their messages) and keeps its own bundle; its neighbours run theirs, over the same
     merged knowledge, and so reach the same split where their views agree.
+
+    Parameters
+    ----------
+    sticky
+        Past awards stand: tasks whose newest known claim (:attr:`RobotView.claims`, plans
+        are claims) is a robot outside the group stay out of the auction, unless that leaves
+        the ego robot nothing, when it bids on every task it knows. Without it (``False``) two
+        robots at the edge of each other's radio range can trade the same tasks forever: each
+        contact gives a task to one, each parting, re-auctioned alone, to the other, which
+        walks them back into contact (measured: a run that never ended, every task done).
     """
 
+    sticky: bool = True
     name: ClassVar[str] = "cbba"
     uses_neighbours: ClassVar[bool] = True
     uses_silent: ClassVar[bool] = False
 
     def plan(self, view: RobotView) -> np.ndarray:
+        if self.sticky and view.claims is not None:
+            group = np.concatenate([[view.robot], view.neighbour_ids])
+            outside = (view.claims >= 0) & ~np.isin(view.claims, group)
+            if outside.any():
+                rows = np.flatnonzero(~outside)
+                mine = rows[self._bundle(view, rows)] if len(rows) else rows
+                if len(mine):
+                    return view.task_ids[mine]
+        return view.task_ids[self._bundle(view, np.arange(len(view.task_ids)))]
+
+    def _bundle(self, view: RobotView, rows: np.ndarray) -> np.ndarray:
+        """The ego robot's bundle from the auction over the view's tasks ``rows``, as indices
+        into ``rows`` in visiting order."""
         m = len(view.neighbour_ids)
         starts = np.concatenate([view.position[None], view.neighbour_positions])
         ends = np.concatenate([view.depot[None], view.neighbour_depots])
         links = np.ones((m + 1, m + 1), dtype=bool)
         links[1:, 1:] = view.neighbour_links
-        paths = auction(starts, ends, view.task_positions, links)
-        return view.task_ids[np.array(paths[0], dtype=np.int64)]
+        paths = auction(starts, ends, view.task_positions[rows], links)
+        return np.array(paths[0], dtype=np.int64)
