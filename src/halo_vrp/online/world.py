@@ -266,7 +266,6 @@ class World:
         self.done_t = np.full((m, n), np.inf)
         self.crash_t = np.zeros(m)
         self.done_time = np.full(n, np.inf)  # when each task was done (the world's truth)
-        self._rallied = np.zeros(m, dtype=bool)  # has called at the rally point (_todo)
         self.going_home = np.zeros(m, dtype=bool)
         self.at_home = np.zeros(m, dtype=bool)
         self.home_time = np.zeros(m)
@@ -638,33 +637,22 @@ class World:
         With standing orders, its own cells first; before it may roam only its own unseen ones,
         and none left means waiting. Without the beacon, under standing orders with a rally
         point, "unseen" means not seen since the local rule's proof start (:meth:`_proof_start`):
-        the robot explores what it needs to know the mission over (once it may roam, it calls
-        at the rally point before sweeping the others' parts), and the endings part where that
-        differs from what the beacon world's robot explores.
+        the robot explores what it needs to know the mission over, and the endings part where
+        that differs from what the beacon world's robot explores.
         """
         todo = self._explore(i, t, self.coverage[i] < self.sweep_start[i])
         if self.beacon or self.orders is None or self.orders.rally is None:
             return todo
-        unproven = self.coverage[i] < self._proof_start(i)
-        local = self._explore(i, t, unproven)
-        if local is not None and t >= self.orders.roam_after[i]:
-            # before sweeping the others' parts, call at the rally once: whoever waits there
-            # may hold the rest of the proof
-            self._rallied[i] |= bool(np.abs(self.pos[i] - self.orders.rally).max() < _EPS)
-            if not self._rallied[i] and not (unproven & self._own(i)).any():
-                local = None
+        local = self._explore(i, t, self.coverage[i] < self._proof_start(i))
         if (todo is None) != (local is None) or (todo is not None and (todo != local).any()):
             self.endings_parted = True
         return local
 
-    def _own(self, i: int) -> np.ndarray:
-        """Robot ``i``'s own cells under standing orders, and a crashed robot's (everyone's)."""
-        return self.orders.cells[i] | self.orders.cells[self.known_crashed[i]].any(axis=0)
-
     def _explore(self, i: int, t: float, fresh: np.ndarray) -> np.ndarray | None:
         """:meth:`_todo` with ``fresh`` (shape ``(C,)``) the cells not yet seen."""
         if self.orders is not None:
-            own = self._own(i)
+            # a crashed robot's cells are everyone's to explore
+            own = self.orders.cells[i] | self.orders.cells[self.known_crashed[i]].any(axis=0)
             if t < self.orders.roam_after[i]:
                 return fresh & own if (fresh & own).any() else None
             for todo in (fresh, self.coverage[i] < t):
