@@ -640,12 +640,13 @@ class World:
         the robot explores what it needs to know the mission over, and the endings part where
         that differs from what the beacon world's robot explores.
         """
-        todo = self._explore(i, t, self.coverage[i] < self.sweep_start[i])
         if self.beacon or self.orders is None or self.orders.rally is None:
-            return todo
+            return self._explore(i, t, self.coverage[i] < self.sweep_start[i])
         local = self._explore(i, t, self.coverage[i] < self._proof_start(i))
-        if (todo is None) != (local is None) or (todo is not None and (todo != local).any()):
-            self.endings_parted = True
+        if not self.endings_parted:  # what the beacon world's robot explores, until they part
+            todo = self._explore(i, t, self.coverage[i] < self.sweep_start[i])
+            if (todo is None) != (local is None) or (todo is not None and (todo != local).any()):
+                self.endings_parted = True
         return local
 
     def _explore(self, i: int, t: float, fresh: np.ndarray) -> np.ndarray | None:
