@@ -1,3 +1,4 @@
+import csv
 import json
 import subprocess
 import sys
@@ -136,6 +137,31 @@ def test_bench_online_smoke(tmp_path):
     rows = (tmp_path / "online.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 3  # two policies, three hidden shares
     assert "| 2 | 6 | 0 |" in (tmp_path / "online.md").read_text()
+
+
+def test_bench_online_resumes_a_killed_run(tmp_path, capsys):
+    args = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-tau", "--no-faults"]
+    args += ["--policies", "greedy", "--jobs", "1", "--output-dir"]
+    assert main([*args, str(tmp_path / "whole")]) == 0
+    whole = (tmp_path / "whole" / "online.csv").read_text().splitlines()
+    # a bench killed after two runs, halfway through writing the third
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "online.partial.csv").write_text("\n".join([*whole[:3], whole[3][:20]]))
+    capsys.readouterr()  # the first bench's progress bar
+    assert main([*args, str(killed)]) == 2
+    assert "--resume" in _error_line(capsys)
+    assert main([*args, str(killed), "--resume"]) == 0
+    again = (killed / "online.csv").read_text().splitlines()
+    assert not (killed / "online.partial.csv").exists()
+    assert again[:3] == whole[:3]  # kept as they were (their wall times too): not run again
+
+    def measures(lines):  # all but the times
+        rows = list(csv.DictReader(lines))
+        return [{k: v for k, v in r.items() if "ms" not in k and k != "wall_s"} for r in rows]
+
+    assert measures(again) == measures(whole) and len(again) == 1 + 2 * 3
+    assert "2 of them resumed" in (killed / "online.md").read_text()
 
 
 @pytest.mark.parametrize("args", [["--fleets", "10by100"], ["--policies", "nope"]])

@@ -215,7 +215,7 @@ def _cmd_bench_online(args: argparse.Namespace) -> None:
         plan["taus"] = ()
     if args.no_faults:
         plan["faults"] = ()
-    bench_online(args.output_dir, seeds=args.seeds, jobs=args.jobs, **plan)
+    bench_online(args.output_dir, seeds=args.seeds, jobs=args.jobs, resume=args.resume, **plan)
     print(f"wrote {Path(args.output_dir) / 'online.md'} and online.csv")
 
 
@@ -309,6 +309,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-tau", action="store_true", help="skip the tau sweep")
     b.add_argument("--no-faults", action="store_true", help="skip the fault report")
     b.add_argument("--output-dir", default="bench_online")
+    b.add_argument(
+        "--resume", action="store_true", help="continue a killed bench from its online.partial.csv"
+    )
     b.set_defaults(func=_cmd_bench_online)
     return parser
 

@@ -21,7 +21,7 @@ import os
 import time
 from collections import defaultdict
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -167,38 +167,98 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
+def _parse(value: str | None):
+    """A cell of ``online.partial.csv`` back as the bench wrote it (``csv`` writes ``None``
+    as an empty cell and numbers by ``repr``, so they come back exactly); ``None``: a cell
+    missing from a row cut short."""
+    if value is None or value == "":
+        return None
+    if value in ("True", "False"):
+        return value == "True"
+    for kind in (int, float):
+        try:
+            return kind(value)
+        except ValueError:
+            pass
+    return value
+
+
+def _run_of(row: dict) -> Run:
+    return Run(**{f.name: row[f.name] for f in fields(Run)})
+
+
+def read_partial(path: str | Path) -> list[dict]:
+    """The rows of a killed bench's ``online.partial.csv``, typed as :func:`run_one` returns
+    them; a last row cut short by the kill is dropped."""
+    with Path(path).open(newline="") as f:
+        reader = csv.DictReader(f)
+        # a row with cells beyond the header keeps them under the key None: not ours
+        rows = [{k: _parse(v) for k, v in row.items()} for row in reader if None not in row]
+    return [r for r in rows if r.get("wall_s") is not None]
+
+
 def bench_online(
     out_dir: str | Path,
     seeds: int = 20,
     jobs: int | None = None,
     progress: bool = True,
+    resume: bool = False,
     **plan,
 ) -> list[dict]:
-    """Run the bench, write ``online.csv`` and ``online.md`` into ``out_dir``, return the rows."""
+    """Run the bench, write ``online.csv`` and ``online.md`` into ``out_dir``, return the rows.
+
+    Rows are appended to ``out_dir/online.partial.csv`` as runs finish; ``resume`` continues a
+    killed bench from it (the runs it holds are not run again; give the same options), and
+    without ``resume`` an existing one is an error rather than lost work.
+    """
     if seeds < 1:
         raise HaloError(f"seeds must be at least 1, got {seeds}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs = plan_runs(seeds, **plan)
+    partial = out / "online.partial.csv"
+    done: list[dict] = []
+    if partial.exists():
+        if not resume:
+            raise HaloError(
+                f"{partial} holds the runs of an unfinished bench: pass --resume to continue it "
+                "(same options), or delete it to start over"
+            )
+        planned = set(runs)
+        done = [r for r in read_partial(partial) if _run_of(r) in planned]
+    finished = {_run_of(r) for r in done}
+    todo = [r for r in runs if r not in finished]
     jobs = jobs or min(os.cpu_count() or 1, 2)
     # the biggest runs first, so the pool's tail is short
-    order = sorted(runs, key=lambda r: -r.robots * r.tasks)
-    rows: list[dict] = []
+    order = sorted(todo, key=lambda r: -r.robots * r.tasks)
+    rows: list[dict] = list(done)
     start = time.perf_counter()
     from tqdm import tqdm
 
-    # rows are appended to online.partial.csv as they come, so a killed bench keeps its runs
-    partial = out / "online.partial.csv"
+    if done:  # rewritten with the rows kept (a row cut short by the kill is gone), then appended
+        spare = partial.with_suffix(".tmp")
+        with spare.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(done[0]))
+            writer.writeheader()
+            writer.writerows(done)
+        os.replace(spare, partial)
     with _worker_env(NUMBA_NUM_THREADS="1"):
         pool = mp.get_context("spawn").Pool(jobs, initializer=_init_worker)
-    with pool, partial.open("w", newline="") as log:
+    with pool, partial.open("a" if done else "w", newline="") as log:
         writer = None
-        bar = tqdm(total=len(runs), desc="bench online", unit="run", disable=not progress)
+        bar = tqdm(
+            total=len(runs),
+            initial=len(done),
+            desc="bench online",
+            unit="run",
+            disable=not progress,
+        )
         for row in pool.imap_unordered(run_one, order):
             rows.append(row)
             if writer is None:
                 writer = csv.DictWriter(log, fieldnames=list(row))
-                writer.writeheader()
+                if not done:
+                    writer.writeheader()
             writer.writerow(row)
             log.flush()
             bar.update()
@@ -215,7 +275,7 @@ def bench_online(
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out / "online.md").write_text(markdown(rows, wall, jobs))
+    (out / "online.md").write_text(markdown(rows, wall, jobs, resumed=len(done)))
     return rows
 
 
@@ -233,8 +293,11 @@ def _cell(rows: list[dict]) -> str:
     return f"{c:.3f} / {m:.3f}{flag}"
 
 
-def markdown(rows: list[dict], wall: float, jobs: int) -> str:
-    """The three tables, replanning times and the headline ratios as markdown."""
+def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
+    """The three tables, replanning times and the headline ratios as markdown.
+
+    ``wall``: this invocation's wall time; ``resumed``: runs it took over from a killed one.
+    """
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         groups[
@@ -242,12 +305,16 @@ def markdown(rows: list[dict], wall: float, jobs: int) -> str:
         ].append(r)
     policies = [p for p in POLICIES if any(r["policy"] == p for r in rows)]
     seeds = max(len(v) for v in groups.values())
+    cpu = sum(r["wall_s"] for r in rows) / 60
+    took = f"{wall / 60:.1f} min wall on {jobs} worker processes (one thread each)"
+    if resumed:
+        took += f", {resumed} of them resumed from a killed run (not in that time)"
     lines = [
         "# Online bench (`halo bench online`)",
         "",
-        f"{len(rows)} runs, {seeds} seeds per cell, {wall / 60:.1f} min wall on {jobs} worker "
-        "processes (one thread each). Cells: mean `completion_time / makespan` (makespan: "
-        "every robot home, with the mission-complete beacon). Same scenarios in every column.",
+        f"{len(rows)} runs, {seeds} seeds per cell, {took}; the runs' own times sum to "
+        f"{cpu:.1f} min. Cells: mean `completion_time / makespan` (makespan: every robot home, "
+        "with the mission-complete beacon). Same scenarios in every column.",
         "",
         "## Table II layout (tau 0.05, r 0.3)",
         "",
