@@ -8,7 +8,7 @@ from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online import OwnRoute, Scenario, SimConfig, simulate
 from halo_vrp.online import central as central_module
-from halo_vrp.online.central import OrtoolsRH, ortools_routes
+from halo_vrp.online.central import OrtoolsRH, PolishRH, ortools_routes
 from halo_vrp.online.oracle import oracle_instance, oracle_result
 from halo_vrp.solution import Solution
 
@@ -66,6 +66,47 @@ def test_ortools_rh_rejects_bad_limits():
         OrtoolsRH(time_limit_s=0)
     with pytest.raises(HaloError):
         OrtoolsRH(solution_limit=0)
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        SimConfig(3, 15, hidden=0.5, seed=1),
+        SimConfig(4, 20, hidden=0.5, crash_fraction=0.25, message_loss=0.3, seed=2),
+    ],
+)
+def test_polish_rh_completes_and_repeats(cfg):
+    a, b = PolishRH(iterations=200), PolishRH(iterations=200)
+    ra, rb = simulate(cfg, a), simulate(cfg, b)
+    assert ra.complete and ra.tasks_completed == cfg.num_tasks and ra.duplicate_arrivals == 0
+    assert _comparable(ra) == _comparable(rb)  # an iteration count, not a clock
+    assert a.solves > 0 and a.mispredictions == 0
+
+
+def test_polish_rh_solve_polishes_and_keeps_fixed_routes():
+    rng = np.random.default_rng(0)
+    ids = np.arange(100, 130)
+    tasks, robots = rng.random((30, 2)), np.array([2, 5, 7, 9])
+    starts, depots = rng.random((4, 2)), rng.random((4, 2))
+    plans = {2: ids[:3], 5: ids[[5, 4]], 7: ids[:0], 9: ids[10:12]}  # 9's will be kept
+    fixed = {9: ids[10:12]}
+
+    def solve(iterations):
+        out = PolishRH(iterations=iterations)._solve(
+            ids, tasks, robots, starts, depots, fixed, plans
+        )
+        routes = [np.searchsorted(ids, out[int(r)]) for r in robots]
+        Solution(Instance(tasks, depots, 4, starts=starts), routes).validate()  # each task once
+        return out, Solution(Instance(tasks, depots, 4, starts=starts), routes).makespan()
+
+    (inserted, m0), (polished, m1) = solve(0), solve(500)
+    assert inserted[9].tolist() == polished[9].tolist() == ids[10:12].tolist()
+    assert m1 <= m0 + 1e-9 and m1 < m0  # the insertion alone is far from min-max
+
+
+def test_polish_rh_rejects_bad_iterations():
+    with pytest.raises(HaloError):
+        PolishRH(iterations=-1)
 
 
 def test_ortools_routes_keeps_fixed_routes():

@@ -41,9 +41,11 @@ POLICIES = (
     "greedy",
     "cbba",
     "ortools-rh",
+    "polish-rh",
     "oracle",
 )
-DEFAULT_POLICIES = tuple(p for p in POLICIES if p != "halo-radio")
+# polish-rh (a central reference beyond the list) runs when named
+DEFAULT_POLICIES = tuple(p for p in POLICIES if p not in ("halo-radio", "polish-rh"))
 TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
 # The central OR-Tools receding horizon re-solves at every completion with a 0.2 s limit: about
@@ -108,7 +110,8 @@ def plan_runs(
         for f in faults
         if f != "none"
         for p in policies
-        if p not in ("oracle", "ortools-rh")  # the oracle ignores faults; see ORTOOLS_MAX_TASKS
+        # the oracle ignores faults; the central horizons know every task (ORTOOLS_MAX_TASKS)
+        if p not in ("oracle", "ortools-rh", "polish-rh")
         for s in range(seeds)
     ]
     return runs

@@ -318,3 +318,66 @@ def _complete(inst: Instance, routes: list[list[int]], keep=()) -> list[np.ndarr
         lengths[i] += best[0][1]
         seen.add(t)
     return [np.asarray(r, np.int64) for r in routes]
+
+
+@dataclass
+class PolishRH(OrtoolsRH):
+    """Central receding horizon with this project's min-max polish in place of OR-Tools.
+
+    The same central world, cache and prediction of the robots the simulator will not replan
+    as :class:`OrtoolsRH`; each solve starts from the robots' current plans, inserts the tasks
+    no one plans where they lengthen the longest route least (:func:`_complete`), and runs
+    :func:`halo_vrp.baselines.polish.polish` for a fixed number of iterations (a count, not a
+    clock: runs repeat bit for bit on any machine). The robots the simulator will not replan
+    keep their routes and stay out of the polish. It scales where OR-Tools' span-cost model
+    does not (past about 100 tasks it leaves robots unused), so it is the central reference
+    at every fleet of Table II: what coordinating every robot with every active task known the
+    moment it appears is worth.
+
+    Parameters
+    ----------
+    iterations
+        Polish iterations per solve.
+    """
+
+    iterations: int = 1000
+    name: ClassVar[str] = "polish-rh"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.iterations < 0:
+            raise HaloError(f"iterations must be non-negative, got {self.iterations}")
+        self.warm_start = True  # the polish needs a start; the current plans are it
+
+    def _solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
+        from halo_vrp.baselines.polish import polish
+        from halo_vrp.solution import Solution
+
+        inst = Instance(task_positions, depots, len(robots), starts=positions, name="polish-rh")
+        local = {int(t): k for k, t in enumerate(task_ids)}
+        slot = {int(r): k for k, r in enumerate(robots)}
+        keep = {slot[r] for r in fixed}
+        initial = [[local[int(t)] for t in plans[int(r)] if int(t) in local] for r in robots]
+        for r, route in fixed.items():
+            initial[slot[r]] = [local[int(t)] for t in route]
+        routes = _complete(inst, initial, keep=keep)
+        free = [i for i in range(len(robots)) if i not in keep]
+        taken = [t for i in keep for t in routes[i].tolist()]
+        rest = np.setdiff1d(np.arange(inst.num_tasks), np.asarray(taken, np.int64))
+        if len(free) > 1 and len(rest):
+            # the free robots over the tasks left to them, in local numbering
+            back = np.full(inst.num_tasks, -1, np.int64)
+            back[rest] = np.arange(len(rest))
+            sub = Instance(
+                inst.tasks[rest],
+                inst.robot_depots[free],
+                len(free),
+                starts=inst.robot_starts[free],
+                name="polish-rh",
+            )
+            start = Solution(sub, [back[routes[i]] for i in free])
+            self.solves += 1
+            better = polish(start, time_limit_s=None, max_iterations=self.iterations)
+            for i, route in zip(free, better.routes, strict=True):
+                routes[i] = rest[route]
+        return {int(r): task_ids[route] for r, route in zip(robots, routes, strict=True)}

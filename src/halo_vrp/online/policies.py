@@ -228,7 +228,7 @@ def get_policy(name: str) -> Policy:
     """
     # these modules build on this one
     from halo_vrp.online.cbba import CBBA
-    from halo_vrp.online.central import OrtoolsRH
+    from halo_vrp.online.central import OrtoolsRH, PolishRH
     from halo_vrp.online.halo import HaloOnline
 
     policies = {
@@ -241,6 +241,7 @@ def get_policy(name: str) -> Policy:
         "greedy": Greedy,
         "cbba": CBBA,
         "ortools-rh": OrtoolsRH,
+        "polish-rh": PolishRH,
     }
     try:
         return policies[name]()
