@@ -136,7 +136,25 @@ def test_bench_online_smoke(tmp_path):
     assert main(args) == 0
     rows = (tmp_path / "online.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 3  # two policies, three hidden shares
-    assert "| 2 | 6 | 0 |" in (tmp_path / "online.md").read_text()
+    md = (tmp_path / "online.md").read_text()
+    assert "| 2 | 6 | 0 |" in md
+    # one seed: the no-beacon table holds each run's makespan_local, the time table the sum of
+    # each policy's run times
+    data = list(csv.DictReader(rows))
+    local = md[md.index("without the beacon") :].splitlines()
+    row = next(line for line in local if line.startswith("| 2 | 6 | 0 |"))
+    cells = [float(c) for c in row.strip("|").split("|")[3:]]
+    want = [
+        float(next(r for r in data if r["policy"] == p and r["hidden"] == "0.0")["makespan_local"])
+        for p in ("halo", "own-route")
+    ]
+    assert cells == pytest.approx(want, abs=1e-3)
+    total = next(line for line in md.splitlines() if line.startswith("| all |"))
+    spent = [float(c) for c in total.strip("|").split("|")[2:]]
+    want = [
+        sum(float(r["wall_s"]) for r in data if r["policy"] == p) for p in ("halo", "own-route")
+    ]
+    assert spent == pytest.approx(want, abs=1.0)
 
 
 def test_bench_online_resumes_a_killed_run(tmp_path, capsys):

@@ -328,6 +328,24 @@ def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
     for m, n, h in keys:
         cells = [_cell(groups.get(("table2", m, n, h, 0.05, "none", p), [])) for p in policies]
         lines.append(f"| {m} | {n} | {h:g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Table II, the mission's end without the beacon: mean `makespan_local`",
+        "",
+        "Every robot home by the local rule (module `halo_vrp.online.world`); "
+        "`(k not home)`: runs that did not end so, left out of the mean.",
+        "",
+        "| robots | tasks | hidden | " + " | ".join(policies) + " |",
+        "|---|---|---|" + "---|" * len(policies),
+    ]
+    for m, n, h in keys:
+        cells = []
+        for p in policies:
+            rs = groups.get(("table2", m, n, h, 0.05, "none", p), [])
+            home = [r["makespan_local"] for r in rs if r["makespan_local"] is not None]
+            flag = f" ({len(rs) - len(home)} not home)" if len(home) < len(rs) else ""
+            cells.append(f"{np.mean(home):.3f}{flag}" if home else ("none home" if rs else ""))
+        lines.append(f"| {m} | {n} | {h:g} | " + " | ".join(cells) + " |")
     lines += ["", "## Replanning time per robot per replan, ms (mean / p95), Table II runs", ""]
     lines += [
         "| robots | tasks | " + " | ".join(policies) + " |",
@@ -348,6 +366,25 @@ def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
                 else ""
             )
         lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Where the time goes: the runs' own seconds (one thread each), Table II runs",
+        "",
+        "| robots | tasks | " + " | ".join(policies) + " |",
+        "|---|---|" + "---|" * len(policies),
+    ]
+    fleets = sorted({k[1:3] for k in groups if k[0] == "table2"})
+    spent = defaultdict(float)
+    for r in rows:
+        if r["table"] == "table2":
+            spent[(r["robots"], r["tasks"], r["policy"])] += r["wall_s"]
+    for fleet in [*fleets, None]:  # None: every fleet
+        cells = [
+            f"{sum(v for (m, n, q), v in spent.items() if q == p and fleet in (None, (m, n))):.0f}"
+            for p in policies
+        ]
+        label = "all | " if fleet is None else f"{fleet[0]} | {fleet[1]}"
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     taus = sorted({k[4] for k in groups if k[0] == "tau"})
     if taus:
         tp = [p for p in policies if any(k[0] == "tau" and k[6] == p for k in groups)]
