@@ -265,22 +265,33 @@ class OrtoolsRH:
         from halo_vrp.baselines import solve_sweep
 
         self.fallbacks += 1
-        m = inst.num_robots
-        free = [i for i in range(m) if i not in locks]
-        taken = np.concatenate([np.zeros(0, np.int64), *locks.values()])
-        rest = np.setdiff1d(np.arange(inst.num_tasks), taken)
-        routes = [locks.get(i, np.zeros(0, np.int64)) for i in range(m)]
-        if len(rest):
-            sub = Instance(
-                inst.tasks[rest],
-                inst.robot_depots[free],
-                len(free),
-                starts=inst.robot_starts[free],
-                name="ortools-rh-fallback",
-            )
+        free, rest, sub = _unlocked(inst, locks, "ortools-rh-fallback")
+        routes = [locks.get(i, np.zeros(0, np.int64)) for i in range(inst.num_robots)]
+        if sub is not None:
             for i, route in zip(free, solve_sweep(sub).routes, strict=True):
                 routes[i] = rest[route]
         return routes
+
+
+def _unlocked(
+    inst: Instance, locks: dict[int, np.ndarray], name: str
+) -> tuple[list[int], np.ndarray, Instance | None]:
+    """The robots without a locked route, the tasks outside the locked routes (indices into
+    ``inst.tasks``, ascending) and the instance of just those robots and tasks (``None`` when
+    no task is left)."""
+    free = [i for i in range(inst.num_robots) if i not in locks]
+    taken = np.concatenate([np.zeros(0, np.int64), *locks.values()])
+    rest = np.setdiff1d(np.arange(inst.num_tasks), taken)
+    if len(rest) == 0:
+        return free, rest, None
+    sub = Instance(
+        inst.tasks[rest],
+        inst.robot_depots[free],
+        len(free),
+        starts=inst.robot_starts[free],
+        name=name,
+    )
+    return free, rest, sub
 
 
 def _complete(inst: Instance, routes: list[list[int]], keep=()) -> list[np.ndarray]:
@@ -361,20 +372,11 @@ class PolishRH(OrtoolsRH):
         for r, route in fixed.items():
             initial[slot[r]] = [local[int(t)] for t in route]
         routes = _complete(inst, initial, keep=keep)
-        free = [i for i in range(len(robots)) if i not in keep]
-        taken = [t for i in keep for t in routes[i].tolist()]
-        rest = np.setdiff1d(np.arange(inst.num_tasks), np.asarray(taken, np.int64))
-        if len(free) > 1 and len(rest):
+        free, rest, sub = _unlocked(inst, {i: routes[i] for i in keep}, "polish-rh")
+        if len(free) > 1 and sub is not None:
             # the free robots over the tasks left to them, in local numbering
             back = np.full(inst.num_tasks, -1, np.int64)
             back[rest] = np.arange(len(rest))
-            sub = Instance(
-                inst.tasks[rest],
-                inst.robot_depots[free],
-                len(free),
-                starts=inst.robot_starts[free],
-                name="polish-rh",
-            )
             start = Solution(sub, [back[routes[i]] for i in free])
             self.solves += 1
             better = polish(start, time_limit_s=None, max_iterations=self.iterations)
