@@ -1,11 +1,11 @@
 """Weights side by side on generated dev instances (seeds 50000+): greedy, balance 12 / 24 rounds.
 
-    python benchmarks/eval_weights.py c100,u99m5,u100,pr100,c1000,u1000 A.pt,B.pt
+    python benchmarks/eval_weights.py c50,c100,u99m5,u100,pr100,c1000,u1000 A.pt,B.pt
 
-Cases: ``c100`` n=100 m=10 centre (64), ``u99m5`` n=99 m=5 one random depot (64), ``u100``
-n=100 m=10 one random depot (32), ``pr100`` n=100 m=10 depot per robot (32), ``c1000`` /
-``u1000`` n=1000 m=10 centre / one random depot (8). The sweep runs on the same instances with
-the same numba router; no polish anywhere. One thread.
+Cases: ``c50`` n=50 m=10 centre (64), ``c100`` n=100 m=10 centre (64), ``u99m5`` n=99 m=5
+one random depot (64), ``u100`` n=100 m=10 one random depot (32), ``pr100`` n=100 m=10 depot
+per robot (32), ``c1000`` / ``u1000`` n=1000 m=10 centre / one random depot (8). The sweep runs
+on the same instances with the same numba router; no polish anywhere. One thread.
 """
 
 import os
@@ -24,6 +24,7 @@ from halo_vrp.policy import allocate  # noqa: E402
 from halo_vrp.routing.numba_router import NumbaRouter  # noqa: E402
 
 CASES = {
+    "c50": (50, 10, "centre", 64),
     "c100": (100, 10, "centre", 64),
     "u99m5": (99, 5, "uniform", 64),
     "u100": (100, 10, "uniform", 32),

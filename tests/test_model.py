@@ -11,6 +11,7 @@ from halo_vrp.model import (
     load_default_model,
     load_model,
     save_model,
+    with_load_feedback,
 )
 
 NAMES = ["paper", "default"]
@@ -113,6 +114,10 @@ def test_config_validation():
         ModelConfig(attention="transformer")
     with pytest.raises(HaloError):
         ModelConfig.named("huge")
+    with pytest.raises(HaloError):
+        ModelConfig(load_rounds=-1)
+    with pytest.raises(HaloError):
+        ModelConfig(load_price=2.0)
 
 
 def test_shipped_weights_load():
@@ -194,3 +199,58 @@ def test_cost_anchors_give_far_tasks_more_robots():
     assert towards_far("cost") > towards_far("mass")
     phi = robot_anchors(g, "cost")
     assert phi.shape == (1, 8) and torch.isfinite(phi).all()
+
+
+def _plain_default() -> HaloNet:
+    """The default network without load feedback (how it is trained)."""
+    from dataclasses import replace
+
+    torch.manual_seed(0)
+    cfg = replace(ModelConfig.named("default"), load_rounds=0, load_price=0.0)
+    return HaloNet(cfg).eval()
+
+
+def test_load_rounds_start_as_the_network_without_them():
+    net = _plain_default()
+    fed = with_load_feedback(net, 2, 0.0)
+    robots, tasks = _batch(6, m=5, n=30)
+    g = build_graph(robots, robots, tasks, tau=0.6, r=0.5)  # local views: some tasks unseen
+    assert torch.equal(net(g), fed(g))
+    assert torch.equal(with_load_feedback(fed, 0, 0.0)(g), net(g))  # and back
+    with torch.no_grad():
+        fed.prices[0][2].weight.normal_(generator=torch.Generator().manual_seed(0))
+    p = fed(g).exp()
+    assert not torch.allclose(p, net(g).exp())
+    view = g.task_robot.transpose(1, 2)
+    seen = view.any(-1)
+    assert torch.all(p[~view] == 0)
+    assert torch.allclose(p.sum(-1)[seen], torch.ones(int(seen.sum())), atol=1e-5)
+
+
+def test_load_price_moves_tasks_off_the_most_loaded_robot():
+    from halo_vrp.model import _spacing
+
+    net = _plain_default()
+    fed = with_load_feedback(net, 1, 1.0)  # price = L_i / mean L - 1
+    depot = torch.full((2, 4, 2), 0.5)
+    _, tasks = _batch(7, b=2, m=4, n=40)
+    g = build_graph(depot, depot, tasks)
+    dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1)
+    cost = _spacing(g)[..., None] + 2 * (4 / 40) * dist
+
+    def loads(model):
+        return (model(g).exp() * cost).sum(1)  # (B, M)
+
+    before, after = loads(net), loads(fed)
+    top = before.argmax(1, keepdim=True)
+    assert torch.all(after.gather(1, top) < before.gather(1, top))
+    assert torch.all(after.max(1).values < before.max(1).values)
+
+
+def test_shipped_default_is_its_trained_network_with_load_feedback_added():
+    net = load_default_model()
+    cfg = ModelConfig.named("default")
+    rebuilt = with_load_feedback(with_load_feedback(net, 0, 0.0), cfg.load_rounds, cfg.load_price)
+    robots, tasks = _batch(8, m=5, n=40)
+    g = build_graph(robots, robots, tasks)
+    assert torch.equal(net(g), rebuilt(g))

@@ -15,6 +15,7 @@ Forward pass (SPEC section 3; the paper's Methods section)::
         h_t^{l+1} = mean(h_t^l, a_n)
         [h <- h + FFN(LayerNorm(h))]              default only
     u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
+    [u_ij -= price_r(expected load of robot i under softmax(u))]   load_rounds times
     log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
 
 Two named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
@@ -26,7 +27,9 @@ features, dynamic multi-head attention, an attention robot-robot channel, two la
 pairwise geometric compatibility term, and a learnable angular prior that starts the policy at
 "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
 learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
-drifting away from them.
+drifting away from them, and three rounds of load feedback that price each robot by the
+expected load the network's own softmax gives it (greedy decoding of a one-shot network
+otherwise leaves the longest route about 9 % above the mean at 5 robots).
 """
 
 from __future__ import annotations
@@ -103,6 +106,22 @@ class ModelConfig:
         at initialisation greedy decoding sends each task to the robot of the nearest anchor
         (with ``mass`` anchors, a sweep of equal task counts), and training refines it.
         ``softplus(w) = w_0`` at initialisation; 0: no prior. Needs a symmetry breaker.
+    load_rounds
+        Rounds of load feedback after the scores (0: none). Each round prices every robot by
+        the load the current softmax gives it and subtracts the price from its scores::
+
+            c_ji  = s_j + 2 (M / N) |t_j - l_i|      estimated cost of task j on robot i
+            L_i   = sum_j P_ji c_ji                  expected load (s_j: spacing, see below)
+            x_i   = (L_i / mean_i' L_i' - 1, (M / N) sum_j P_ji - 1)
+            u_ji -= a_r x_i0 + MLP_r(x_i)
+
+        ``s_j`` is the mean distance of task ``j`` to its two nearest tasks (the sweep's
+        estimate). A one-shot network balances loads only through what message passing tells
+        each robot; this gives it its own expected loads, so greedy decoding can even them out
+        (the prices ``--balance`` searches for with the router, here learned and router-free).
+    load_price
+        Initial gain ``a_r`` of every round (learnable). The MLPs' last layers start at zero,
+        so with ``load_price = 0`` a trained model gains the rounds without changing.
     """
 
     hidden: int = 64
@@ -117,6 +136,8 @@ class ModelConfig:
     knn: int = 8
     pair: bool = False
     prior: float = 0.0
+    load_rounds: int = 0
+    load_price: float = 0.0
 
     def __post_init__(self) -> None:
         if self.hidden < 1 or self.layers < 1 or self.heads < 1:
@@ -134,8 +155,10 @@ class ModelConfig:
             raise HaloError("pair and prior need a symmetry breaker (symmetry index, mass or cost)")
         if self.prior < 0:
             raise HaloError(f"prior must be non-negative, got {self.prior}")
-        if self.clip < 0 or self.knn < 0:
-            raise HaloError("clip and knn must be non-negative")
+        if self.clip < 0 or self.knn < 0 or self.load_rounds < 0:
+            raise HaloError("clip, knn and load_rounds must be non-negative")
+        if self.load_price and not self.load_rounds:
+            raise HaloError("load_price needs load_rounds >= 1")
 
     @classmethod
     def named(cls, name: str) -> ModelConfig:
@@ -166,6 +189,8 @@ PRESETS = {
         pair=True,
         prior=3.0,
         clip=3.0,
+        load_rounds=3,
+        load_price=2.0,
     ),
 }
 
@@ -289,12 +314,18 @@ def _angle(v: torch.Tensor) -> torch.Tensor:
     return torch.remainder(torch.atan2(v[..., 1], v[..., 0]), 2 * math.pi)
 
 
-def robot_anchors(g: GraphBatch, mode: str, shift: torch.Tensor | None = None) -> torch.Tensor:
+def robot_anchors(
+    g: GraphBatch,
+    mode: str,
+    shift: torch.Tensor | None = None,
+    spacing: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Symmetry-breaking angle ``phi`` of each robot, shape ``(B, M)`` (see ModelConfig).
 
     ``shift`` (B,) in ``[0, 1)`` replaces the ``1/2`` of ``(rank_i + 1/2) / M``: it turns every
     anchor by the same fraction of a sector (of the task mass, for ``mass``), the way a sweep
-    tries several starting angles. Training always uses ``1/2``.
+    tries several starting angles. Training always uses ``1/2``. ``spacing``: :func:`_spacing`
+    of ``g`` when the caller has it already.
     """
     rmask, tmask = g.robot_mask, g.task_mask
     m_real = rmask.sum(1, keepdim=True).clamp(min=1)
@@ -315,7 +346,7 @@ def robot_anchors(g: GraphBatch, mode: str, shift: torch.Tensor | None = None) -
     if theta.shape[1] == 0:
         return 2 * math.pi * q
     if mode == "cost":
-        weight = torch.gather(_route_share(g, centre), 1, by_angle)  # (B, N), padding 0
+        weight = torch.gather(_route_share(g, centre, spacing), 1, by_angle)  # (B, N), padding 0
         mid = weight.cumsum(1) - 0.5 * weight  # a task sits where its middle falls
         frac = mid / weight.sum(1, keepdim=True).clamp(min=1e-12)
         idx = torch.searchsorted(frac.contiguous(), q.contiguous())
@@ -326,7 +357,9 @@ def robot_anchors(g: GraphBatch, mode: str, shift: torch.Tensor | None = None) -
     return torch.where(n_real > 0, phi, 2 * math.pi * q)
 
 
-def _route_share(g: GraphBatch, centre: torch.Tensor) -> torch.Tensor:
+def _route_share(
+    g: GraphBatch, centre: torch.Tensor, spacing: torch.Tensor | None = None
+) -> torch.Tensor:
     """Each task's estimated share of a route, shape ``(B, N)``, 0 for padding.
 
     The sweep construction's estimate (:mod:`halo_vrp.baselines.sweep`): the mean distance to
@@ -334,16 +367,30 @@ def _route_share(g: GraphBatch, centre: torch.Tensor) -> torch.Tensor:
     its distance from ``centre`` (B, 1, 2) (its share of the trip out and back).
     """
     tmask = g.task_mask
-    n = tmask.shape[1]
     n_real = tmask.sum(1, keepdim=True).clamp(min=1)
     m_real = g.robot_mask.sum(1, keepdim=True).clamp(min=1)
+    spacing = _spacing(g) if spacing is None else spacing
+    radial = (g.task_xy - centre).norm(dim=-1)
+    share = spacing + 2.0 * radial * m_real / n_real + 1e-9
+    return torch.where(tmask, share, 0.0)
+
+
+def _spacing(g: GraphBatch) -> torch.Tensor:
+    """Mean distance of each task to its two nearest tasks, shape ``(B, N)``, 0 for padding."""
+    tmask = g.task_mask
+    n = tmask.shape[1]
     far = ~(tmask[:, None, :] & tmask[:, :, None]) | torch.eye(n, dtype=torch.bool)[None]
     d = torch.cdist(g.task_xy, g.task_xy).masked_fill(far, math.inf)
     near = d.topk(min(2, n), dim=-1, largest=False).values  # (B, N, <=2)
     spacing = torch.where(near.isfinite(), near, 0.0).sum(-1) / near.isfinite().sum(-1).clamp(min=1)
-    radial = (g.task_xy - centre).norm(dim=-1)
-    share = spacing + 2.0 * radial * m_real / n_real + 1e-9
-    return torch.where(tmask, share, 0.0)
+    return torch.where(tmask, spacing, 0.0)
+
+
+def _price_mlp() -> nn.Module:
+    mlp = nn.Sequential(nn.Linear(2, 16), nn.ReLU(), nn.Linear(16, 1))
+    nn.init.zeros_(mlp[2].weight)  # starts as no price: the model's scores are unchanged
+    nn.init.zeros_(mlp[2].bias)
+    return mlp
 
 
 class HaloNet(nn.Module):
@@ -372,6 +419,10 @@ class HaloNet(nn.Module):
         self.pair = None
         if cfg.pair:
             self.pair = nn.Sequential(nn.Linear(5, 16), nn.ReLU(), nn.Linear(16, 1))
+        self.prices = nn.ModuleList(_price_mlp() for _ in range(cfg.load_rounds))
+        self.price_gain = None
+        if cfg.load_rounds:
+            self.price_gain = nn.Parameter(torch.full((cfg.load_rounds,), float(cfg.load_price)))
 
     def pair_features(self, g: GraphBatch, phi: torch.Tensor) -> torch.Tensor:
         """(B, N, M, 5): ``(cos, sin)(theta_j - phi_i), t_j - l_i, |t_j - l_i|``."""
@@ -386,10 +437,15 @@ class HaloNet(nn.Module):
             -1,
         )
 
-    def features(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None):
+    def features(
+        self,
+        g: GraphBatch,
+        anchor_shift: torch.Tensor | None = None,
+        spacing: torch.Tensor | None = None,
+    ):
         """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ...
 
-        ``anchor_shift`` (B,): see :func:`robot_anchors`.
+        ``anchor_shift`` (B,) and ``spacing`` (B, N): see :func:`robot_anchors`.
         """
         cfg = self.config
         rmask, tmask = g.robot_mask, g.task_mask
@@ -399,7 +455,7 @@ class HaloNet(nn.Module):
         eye = torch.eye(rmask.shape[1], dtype=torch.bool)[None] & rmask[:, :, None]
         phi = None
         if cfg.symmetry != "none":
-            phi = robot_anchors(g, cfg.symmetry, anchor_shift)
+            phi = robot_anchors(g, cfg.symmetry, anchor_shift, spacing)
             x_r.append(torch.stack([phi.cos(), phi.sin()], -1))
         tr_edge = None
         if cfg.relative:
@@ -434,7 +490,9 @@ class HaloNet(nn.Module):
 
     def forward(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None) -> torch.Tensor:
         """``log P`` (B, N, M); ``anchor_shift`` (B,) turns the symmetry breaker's anchors."""
-        x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g, anchor_shift)
+        # the task spacing feeds the cost anchors and the load feedback: computed once
+        spacing = _spacing(g) if len(self.prices) or self.config.symmetry == "cost" else None
+        x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g, anchor_shift, spacing)
         h_t, h_r = self.embed_t(x_t), self.embed_r(x_r)
         for layer in self.layers:
             h_t, h_r = layer(h_t, h_r, g, rr_adj, rr_edge, tr_edge)
@@ -452,8 +510,47 @@ class HaloNet(nn.Module):
             spacing2 = (m_real / (2 * math.pi)) ** 2 * 2 * (1 - pf[..., 0])
             u = u - nn.functional.softplus(self.prior) * spacing2
         view = g.task_robot.transpose(1, 2)  # (B, N, M)
+        if len(self.prices):
+            u = self._load_feedback(g, u, view, spacing)
         logp = torch.log_softmax(u.masked_fill(~view, -1e9), dim=-1)
         return logp.masked_fill(~view, -math.inf)
+
+    def _load_feedback(
+        self, g: GraphBatch, u: torch.Tensor, view: torch.Tensor, spacing: torch.Tensor
+    ) -> torch.Tensor:
+        """``u`` (B, N, M) less the load prices of ``load_rounds`` rounds (see ModelConfig).
+
+        ``view`` (B, N, M) bool: robots that see each task; ``spacing`` (B, N): :func:`_spacing`.
+        """
+        rmask = g.robot_mask
+        m_real = rmask.sum(1).clamp(min=1).to(u.dtype)[:, None]  # (B, 1)
+        n_real = g.task_mask.sum(1).clamp(min=1).to(u.dtype)[:, None]
+        dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1)  # (B, N, M)
+        cost = spacing[..., None] + 2 * (m_real / n_real)[..., None] * dist
+        for gain, mlp in zip(self.price_gain, self.prices, strict=True):
+            p = torch.softmax(u.masked_fill(~view, -1e9), dim=-1) * view  # (B, N, M)
+            load = (p * cost).sum(1)  # (B, M)
+            mean = (load * rmask).sum(1, keepdim=True) / m_real
+            share = p.sum(1) * m_real / n_real - 1
+            x = torch.stack([load / mean.clamp(min=1e-9) - 1, share], -1) * rmask[..., None]
+            u = u - (gain * x[..., 0] + mlp(x)[..., 0])[:, None, :]
+        return u
+
+
+def with_load_feedback(model: HaloNet, rounds: int, price: float) -> HaloNet:
+    """A copy of ``model`` with ``rounds`` load-feedback rounds of initial gain ``price``.
+
+    The trained weights are copied; the rounds' MLPs start at zero, so the new network prices
+    each robot by ``price (L_i / mean L - 1)`` per round (see :class:`ModelConfig`).
+    """
+    from dataclasses import replace
+
+    fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price))
+    own = {k: v for k, v in model.state_dict().items() if not k.startswith(("prices.", "price_"))}
+    missing, unexpected = fed.load_state_dict(own, strict=False)
+    if unexpected or any(not k.startswith(("prices.", "price_gain")) for k in missing):
+        raise HaloError(f"cannot add load feedback: {missing} {unexpected}")
+    return fed.eval()
 
 
 def save_model(model: HaloNet, path: str | Path) -> Path:

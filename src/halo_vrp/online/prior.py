@@ -81,9 +81,11 @@ def roster_prior(
 ) -> RosterPrior:
     """The roster prior of a fleet at ``depots`` (shape ``(M, 2)``) for ``num_tasks`` tasks.
 
-    ``method``: the offline construction (``"halo"``: the shipped default network, greedy;
-    ``"sweep"``); ``iterations``: min-max polish iterations after it (a count, not a time, so
-    every robot gets the same bits). Cached: in the simulator every robot computes the same.
+    ``method``: the offline construction (``"halo"``: the shipped default network without its
+    load-feedback rounds, greedy: the online results were measured with it and the rounds,
+    added later, were not; ``"sweep"``); ``iterations``: min-max polish iterations after it
+    (a count, not a time, so every robot gets the same bits). Cached: in the simulator every
+    robot computes the same.
     """
     depots = np.ascontiguousarray(depots, dtype=np.float64)
     if depots.ndim != 2 or depots.shape[1] != 2 or len(depots) == 0:
@@ -105,7 +107,15 @@ def _prior(
     side = grid_side(m)
     ticks = (np.arange(side) + 0.5) / side
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
-    solution = METHODS[method](Instance(grid, depots, m), SolveOptions())
+    instance = Instance(grid, depots, m)
+    if method == "halo":
+        from halo_vrp.model import with_load_feedback
+        from halo_vrp.policy import allocate
+        from halo_vrp.solve import halo_model
+
+        solution = allocate(with_load_feedback(halo_model("default"), 0, 0.0), instance)
+    else:
+        solution = METHODS[method](instance, SolveOptions())
     if iterations > 0:
         solution = polish(solution, time_limit_s=None, max_iterations=iterations)
     labels = np.full(len(grid), -1, dtype=np.int64)
