@@ -35,7 +35,7 @@ otherwise leaves the longest route about 9 % above the mean at 5 robots).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
@@ -543,8 +543,6 @@ def with_load_feedback(model: HaloNet, rounds: int, price: float) -> HaloNet:
     The trained weights are copied; the rounds' MLPs start at zero, so the new network prices
     each robot by ``price (L_i / mean L - 1)`` per round (see :class:`ModelConfig`).
     """
-    from dataclasses import replace
-
     fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price))
     own = {k: v for k, v in model.state_dict().items() if not k.startswith(("prices.", "price_"))}
     missing, unexpected = fed.load_state_dict(own, strict=False)
