@@ -155,6 +155,16 @@ def test_bench_online_smoke(tmp_path):
         sum(float(r["wall_s"]) for r in data if r["policy"] == p) for p in ("halo", "own-route")
     ]
     assert spent == pytest.approx(want, abs=1.0)
+    # a policy that did not run at a fleet (like ortools-rh beyond 100 tasks) gets a blank
+    # time cell there, not 0
+    from halo_vrp.bench.online import markdown, read_partial
+
+    typed = read_partial(tmp_path / "online.csv")
+    bigger = [{**r, "robots": 3} for r in typed if r["policy"] == "halo"]
+    times = markdown(typed + bigger, wall=1.0, jobs=1).split("Where the time goes")[1]
+    row = next(line for line in times.splitlines() if line.startswith("| 3 | 6 |"))
+    halo_s, own_s = (c.strip() for c in row.strip("|").split("|")[2:])
+    assert own_s == "" and float(halo_s) == pytest.approx(want[0], abs=1.0)
 
 
 def test_bench_online_resumes_a_killed_run(tmp_path, capsys):

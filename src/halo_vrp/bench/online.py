@@ -379,10 +379,11 @@ def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
         if r["table"] == "table2":
             spent[(r["robots"], r["tasks"], r["policy"])] += r["wall_s"]
     for fleet in [*fleets, None]:  # None: every fleet
-        cells = [
-            f"{sum(v for (m, n, q), v in spent.items() if q == p and fleet in (None, (m, n))):.0f}"
-            for p in policies
-        ]
+        cells = []
+        for p in policies:
+            own = [v for (m, n, q), v in spent.items() if q == p and fleet in (None, (m, n))]
+            cells.append(f"{sum(own):.0f}" if own else "")  # blank: the policy did not run there
+
         label = "all | " if fleet is None else f"{fleet[0]} | {fleet[1]}"
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     taus = sorted({k[4] for k in groups if k[0] == "tau"})
