@@ -543,10 +543,11 @@ def with_load_feedback(model: HaloNet, rounds: int, price: float) -> HaloNet:
     The trained weights are copied; the rounds' MLPs start at zero, so the new network prices
     each robot by ``price (L_i / mean L - 1)`` per round (see :class:`ModelConfig`).
     """
+    rounds_keys = ("prices.", "price_gain")  # the state_dict entries of the rounds
     fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price))
-    own = {k: v for k, v in model.state_dict().items() if not k.startswith(("prices.", "price_"))}
+    own = {k: v for k, v in model.state_dict().items() if not k.startswith(rounds_keys)}
     missing, unexpected = fed.load_state_dict(own, strict=False)
-    if unexpected or any(not k.startswith(("prices.", "price_gain")) for k in missing):
+    if unexpected or any(not k.startswith(rounds_keys) for k in missing):
         raise HaloError(f"cannot add load feedback: {missing} {unexpected}")
     return fed.eval()
 
