@@ -40,6 +40,7 @@ def main() -> None:
     ap.add_argument("--robots", type=int, nargs="+", default=[5, 10])
     ap.add_argument("--robot-credit", type=float, default=0.0)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--baseline", choices=("instance", "greedy"), default="instance")
     ap.add_argument(
         "--load-rounds", type=int, default=0, help="add load-feedback rounds (ModelConfig)"
     )
@@ -51,7 +52,7 @@ def main() -> None:
         steps=args.steps,
         batch_size=16,
         samples=8,
-        baseline="instance",
+        baseline=args.baseline,
         lr=args.lr,
         lr_final=args.lr_final,
         val_every=100,

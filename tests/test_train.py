@@ -26,6 +26,35 @@ def test_baselines():
     assert logp.grad.tolist() == [[-0.25, 0.25], [-0.25, 0.25]]
     with pytest.raises(HaloError):
         advantages(cost[:, :1], "instance")
+    greedy = torch.tensor([2.0, 12.0])  # self-critical: samples better than greedy gain
+    assert advantages(cost, "greedy", greedy=greedy).tolist() == [[-1, 1], [-2, 0]]
+    with pytest.raises(HaloError, match="greedy makespan"):
+        advantages(cost, "greedy")
+
+
+def test_greedy_baseline_is_the_greedy_makespan(monkeypatch):
+    """train_step routes each instance's argmax allocation and hands its makespan on."""
+    import halo_vrp.train.trainer as trainer
+    from halo_vrp.policy import greedy_lengths
+
+    cfg = TrainConfig.quick(baseline="greedy", batch_size=3, samples=2)
+    model = trainer.HaloNet(cfg.model_config)
+    seen = {}
+
+    def spy(log_prob, cost, baseline, normalise, greedy):
+        seen.update(cost=cost, greedy=greedy, baseline=baseline)
+        return (log_prob * 0).sum()
+
+    monkeypatch.setattr(trainer, "reinforce_loss", spy)
+    router = trainer._router(cfg)
+    rng = np.random.default_rng([cfg.seed, 1])
+    batch = sample_batch(rng, 3, cfg.num_tasks, cfg.num_robots, cfg.schedule, 1)
+    with torch.no_grad():
+        expect = greedy_lengths(model, *batch, router=router).max(1)
+    opt = torch.optim.Adam(model.parameters())
+    trainer.train_step(model, opt, cfg, 1, router)
+    assert seen["baseline"] == "greedy" and seen["cost"].shape == (3, 2)
+    assert seen["greedy"].numpy() == pytest.approx(expect, rel=1e-6)
 
 
 def test_curriculum_schedule():
@@ -72,6 +101,13 @@ def test_resume_checks(tmp_path):
     train(cfg, tmp_path, stop_after=5)
     with pytest.raises(HaloError, match="differs"):
         train(TrainConfig.quick(steps=10, lr=1e-2), tmp_path, resume=True)
+
+
+def test_cli_baselines_are_the_trainers():
+    from halo_vrp.cli import TRAIN_BASELINES
+    from halo_vrp.train.reinforce import BASELINES
+
+    assert TRAIN_BASELINES == BASELINES
 
 
 def test_config_validation():

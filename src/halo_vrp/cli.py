@@ -14,6 +14,9 @@ from pathlib import Path
 from halo_vrp.bench.online import POLICIES as SIM_POLICIES
 from halo_vrp.errors import HaloError
 
+# halo_vrp.train.reinforce.BASELINES, spelt out to keep torch out of `halo --help` (a test checks)
+TRAIN_BASELINES = ("instance", "batch", "greedy")
+
 
 def default_benchmarks() -> Path:
     """``../shared/benchmarks`` beside the working directory or beside the repository."""
@@ -143,7 +146,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
     from halo_vrp.train import TrainConfig, train
 
     overrides = {"model": args.config, "seed": args.seed}
-    for key in ("steps", "batch_size", "samples", "threads"):
+    for key in ("steps", "batch_size", "samples", "threads", "baseline"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     config = TrainConfig.quick(**overrides) if args.quick else TrainConfig(**overrides)
@@ -268,6 +271,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=_positive_int, help="instances per step")
     p.add_argument("--samples", type=_positive_int, help="allocations sampled per instance")
     p.add_argument("--threads", type=_positive_int, help="torch and numba threads")
+    p.add_argument(
+        "--baseline",
+        choices=TRAIN_BASELINES,
+        help="REINFORCE baseline: instance (mean of the samples, default), batch, greedy",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="a seconds-long run (CI, smoke tests)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")

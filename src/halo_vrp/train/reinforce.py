@@ -6,8 +6,11 @@ For allocations ``A_bk`` (instance ``b``, sample ``k``) with makespans ``L_bk``:
 
 ``batch`` (the paper): ``b_bk = mean_{b'k'} L_b'k'``. ``instance``: ``b_bk = mean_k' L_bk'``, the
 mean of the ``K`` samples of the same instance; measured in issue 3 to make the gradient
-estimate about 13x more coherent than the batch mean. With ``normalise`` the advantages are
-divided by their standard deviation over the batch.
+estimate about 13x more coherent than the batch mean. ``greedy`` (self-critical, Rennie et al.
+2017; the rollout baseline of Kool et al. 2019): ``b_bk`` is the makespan of the greedy
+(argmax) allocation of instance ``b``, so only samples that beat the greedy decoding are made
+likelier, which aims the training at the allocation greedy decoding returns. With ``normalise``
+the advantages are divided by their standard deviation over the batch.
 
 Per-robot credit (optional, ``robot_credit = lambda > 0``) adds a shaped term that gives each
 task the relative excess length of the robot it went to::
@@ -26,14 +29,24 @@ import torch
 
 from halo_vrp.errors import HaloError
 
-BASELINES = ("batch", "instance")
+BASELINES = ("instance", "batch", "greedy")
 
 
 def advantages(
-    cost: torch.Tensor, baseline: str = "instance", normalise: bool = False
+    cost: torch.Tensor,
+    baseline: str = "instance",
+    normalise: bool = False,
+    greedy: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """``L - b`` for costs of shape (B, K), optionally divided by their std."""
-    if baseline == "batch":
+    """``L - b`` for costs of shape (B, K), optionally divided by their std.
+
+    ``greedy`` (B,): makespans of the greedy allocations, needed by the ``greedy`` baseline.
+    """
+    if baseline == "greedy":
+        if greedy is None or greedy.shape != cost.shape[:1]:
+            raise HaloError("the greedy baseline needs one greedy makespan per instance")
+        adv = cost - greedy.to(cost.dtype)[:, None]
+    elif baseline == "batch":
         adv = cost - cost.mean()
     elif baseline == "instance":
         if cost.shape[1] < 2:
@@ -47,7 +60,11 @@ def advantages(
 
 
 def reinforce_loss(
-    log_prob: torch.Tensor, cost: torch.Tensor, baseline: str = "instance", normalise: bool = False
+    log_prob: torch.Tensor,
+    cost: torch.Tensor,
+    baseline: str = "instance",
+    normalise: bool = False,
+    greedy: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Surrogate loss whose gradient is the REINFORCE estimate.
 
@@ -57,8 +74,11 @@ def reinforce_loss(
         (B, K): ``log pi(A_bk | s_b)``, the sum over tasks of the chosen robots' log-probabilities.
     cost
         (B, K): makespans ``L_bk`` (no gradient).
+    greedy
+        (B,): greedy makespans, for the ``greedy`` baseline.
     """
-    adv = advantages(cost.detach().to(log_prob.dtype), baseline, normalise)
+    greedy = None if greedy is None else greedy.detach()
+    adv = advantages(cost.detach().to(log_prob.dtype), baseline, normalise, greedy)
     return (adv * log_prob).mean()
 
 

@@ -68,8 +68,9 @@ class TrainConfig:
         Adam learning rate, decayed linearly to ``lr * lr_final`` at the last step (1: constant);
         gradient-norm clipping (0: none).
     baseline, normalise_advantage, robot_credit
-        REINFORCE baseline (``instance`` or ``batch``), advantage normalisation, and the weight
-        ``lambda`` of the per-robot credit term (0: off), see :mod:`halo_vrp.train.reinforce`.
+        REINFORCE baseline (``instance``, ``batch`` or ``greedy``), advantage normalisation,
+        and the weight ``lambda`` of the per-robot credit term (0: off), see
+        :mod:`halo_vrp.train.reinforce`.
     curriculum, ramp_steps
         Use the depot curriculum (else centre depot only), reaching its end after
         ``ramp_steps`` (0: half the run).
@@ -214,15 +215,21 @@ def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[f
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
     log_prob = chosen.sum(-1)  # (B, K)
+    routed = assign.reshape(b * k, n).numpy()
+    extra = 0  # the greedy baseline routes each instance's greedy allocation with the samples
+    if cfg.baseline == "greedy":
+        routed, extra = np.concatenate([routed, logp.argmax(-1).numpy()]), b
     lengths, _ = route_allocation(
         router,
-        np.repeat(tasks, k, 0),
-        assign.reshape(b * k, n).numpy(),
-        np.repeat(starts, k, 0),
-        np.repeat(ends, k, 0),
+        np.concatenate([np.repeat(tasks, k, 0), tasks[:extra]]),
+        routed,
+        np.concatenate([np.repeat(starts, k, 0), starts[:extra]]),
+        np.concatenate([np.repeat(ends, k, 0), ends[:extra]]),
     )
+    greedy = torch.as_tensor(lengths[b * k :].max(1), dtype=torch.float32) if extra else None
+    lengths = lengths[: b * k]
     cost = torch.as_tensor(lengths.max(1).reshape(b, k), dtype=torch.float32)
-    loss = reinforce_loss(log_prob, cost, cfg.baseline, cfg.normalise_advantage)
+    loss = reinforce_loss(log_prob, cost, cfg.baseline, cfg.normalise_advantage, greedy)
     if cfg.robot_credit > 0:
         per_robot = torch.as_tensor(lengths.reshape(b, k, -1), dtype=torch.float32)
         loss = loss + cfg.robot_credit * robot_credit_loss(chosen, assign, per_robot)
