@@ -11,9 +11,9 @@ first step (``ramp_steps=1``): half the instances give every robot its own unifo
 other half have one depot, ``--single-random`` of them uniform in the square and the rest at the
 centre; every step draws its fleet size from ``--robots``. The candidate is OUT/best.pt (best
 mean greedy makespan on the two fixed validation sets, centre and per-robot depots, m=10).
-``--load-rounds R --load-price A`` adds R load-feedback rounds (:class:`halo_vrp.model.ModelConfig`)
-to the network, each starting as the price ``A (L_i / mean L - 1)`` (``A = 0``: step 0 is the
-initial network exactly).
+``--load-rounds R --load-price A [--load-decay q --load-estimate E]`` adds R load-feedback rounds
+(:class:`halo_vrp.model.ModelConfig`) to the network, round r starting as the price
+``A q^r (L_i / mean L - 1)`` (``A = 0``: step 0 is the initial network exactly).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import torch
 
-from halo_vrp.model import load_default_model, load_model, with_load_feedback
+from halo_vrp.model import LOAD_ESTIMATES, load_default_model, load_model, with_load_feedback
 from halo_vrp.train import TrainConfig, train
 from halo_vrp.train.trainer import _save_state
 
@@ -45,10 +45,17 @@ def main() -> None:
         "--load-rounds", type=int, default=0, help="add load-feedback rounds (ModelConfig)"
     )
     ap.add_argument("--load-price", type=float, default=0.0, help="their initial gain")
+    ap.add_argument("--load-decay", type=float, default=1.0, help="gain decay per round")
+    ap.add_argument("--load-estimate", choices=LOAD_ESTIMATES, default="linear")
     args = ap.parse_args()
     cfg = TrainConfig(
         model="default",
-        model_overrides={"load_rounds": args.load_rounds, "load_price": args.load_price},
+        model_overrides={
+            "load_rounds": args.load_rounds,
+            "load_price": args.load_price,
+            "load_decay": args.load_decay if args.load_rounds else 1.0,
+            "load_estimate": args.load_estimate if args.load_rounds else "linear",
+        },
         steps=args.steps,
         batch_size=16,
         samples=8,
@@ -66,7 +73,9 @@ def main() -> None:
     ckpt = args.out / "checkpoint.pt"
     if not ckpt.is_file():
         init = load_model(args.init) if args.init else load_default_model()
-        model = with_load_feedback(init, args.load_rounds, args.load_price)
+        model = with_load_feedback(
+            init, args.load_rounds, args.load_price, args.load_decay, args.load_estimate
+        )
         if model.config != cfg.model_config:
             raise SystemExit(f"{args.init or 'default'} is not a {cfg.model} network")
         args.out.mkdir(parents=True, exist_ok=True)

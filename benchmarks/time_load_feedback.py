@@ -5,7 +5,8 @@
 Same generated instances (paper protocol: 10 robots at a centre depot, seeds 50000+; 20 at
 n = 100, 6 at n = 1000), the two models interleaved instance by instance so machine noise hits
 both alike; prints mean and median milliseconds of :func:`halo_vrp.policy.allocate` (network +
-numba router) and the ratio. One thread.
+numba router) and the ratios to the network without rounds. ``linear`` is the same weights with
+the rounds shipped before (3 rounds of the ``linear`` estimate). One thread.
 """
 
 import os
@@ -29,7 +30,8 @@ def main() -> None:
     torch.set_num_threads(1)
     router = NumbaRouter()
     fed = load_default_model()
-    models = {"without": with_load_feedback(fed, 0, 0.0), "with": fed}
+    plain = with_load_feedback(fed, 0, 0.0)
+    models = {"without": plain, "linear": with_load_feedback(plain, 3, 2.0), "shipped": fed}
     for n, count in ((100, 20), (1000, 6)):
         insts = [generate(n, 10, seed=50000 + s, depot="centre") for s in range(count)]
         for model in models.values():  # warm-up (numba compilation, allocator caches)
@@ -44,8 +46,9 @@ def main() -> None:
         cells = [
             f"{k} {1e3 * np.mean(v):.1f} / {1e3 * np.median(v):.1f} ms" for k, v in times.items()
         ]
-        ratio = np.median(times["with"]) / np.median(times["without"])
-        print(f"n={n}: " + ", ".join(cells) + f" (mean / median); median ratio {ratio:.2f}")
+        base = np.median(times["without"])
+        ratios = ", ".join(f"{k} {np.median(v) / base:.2f}" for k, v in times.items())
+        print(f"n={n}: " + ", ".join(cells) + f" (mean / median); median ratios {ratios}")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,8 @@ from halo_vrp.train import TrainConfig, train
 
 name = "${MODEL:-default}"
 preset = ModelConfig.named(name)
-plain = {"load_rounds": 0, "load_price": 0.0} if preset.load_rounds else {}
+plain = {"load_rounds": 0, "load_price": 0.0, "load_estimate": "linear", "load_decay": 1.0}
+plain = plain if preset.load_rounds else {}
 cfg = TrainConfig(model=name, model_overrides=plain, steps=${STEPS}, batch_size=16, samples=8,
                   baseline="${BASELINE:-instance}", robots_choices=${ROBOTS:-(5, 10)},
                   single_random=${SINGLE_RANDOM:-0.5},
@@ -28,6 +29,7 @@ cfg = TrainConfig(model=name, model_overrides=plain, steps=${STEPS}, batch_size=
 print(train(cfg, Path("$OUT"), resume=${RESUME}, progress=True))
 if plain:
     best = load_model(Path("$OUT") / "best.pt")
-    print(save_model(with_load_feedback(best, preset.load_rounds, preset.load_price),
-                     Path("$OUT") / "default.pt"))
+    fed = with_load_feedback(best, preset.load_rounds, preset.load_price, preset.load_decay,
+                             preset.load_estimate)
+    print(save_model(fed, Path("$OUT") / "default.pt"))
 PY

@@ -118,6 +118,10 @@ def test_config_validation():
         ModelConfig(load_rounds=-1)
     with pytest.raises(HaloError):
         ModelConfig(load_price=2.0)
+    with pytest.raises(HaloError, match="load_estimate"):
+        ModelConfig(load_estimate="exact")
+    with pytest.raises(HaloError, match="load_decay"):
+        ModelConfig(load_rounds=2, load_decay=0.0)
 
 
 def test_shipped_weights_load():
@@ -206,7 +210,8 @@ def _plain_default() -> HaloNet:
     from dataclasses import replace
 
     torch.manual_seed(0)
-    cfg = replace(ModelConfig.named("default"), load_rounds=0, load_price=0.0)
+    plain = {"load_rounds": 0, "load_price": 0.0, "load_estimate": "linear", "load_decay": 1.0}
+    cfg = replace(ModelConfig.named("default"), **plain)
     return HaloNet(cfg).eval()
 
 
@@ -217,6 +222,10 @@ def test_load_rounds_start_as_the_network_without_them():
     g = build_graph(robots, robots, tasks, tau=0.6, r=0.5)  # local views: some tasks unseen
     assert torch.equal(net(g), fed(g))
     assert torch.equal(with_load_feedback(fed, 0, 0.0)(g), net(g))  # and back
+    own = with_load_feedback(net, 3, 0.0, 0.8, "own-set")
+    assert torch.equal(net(g), own(g))
+    assert torch.equal(with_load_feedback(own, 0, 0.0)(g), net(g))
+    assert with_load_feedback(own, 0, 0.0).config == net.config
     with torch.no_grad():
         fed.prices[0][2].weight.normal_(generator=torch.Generator().manual_seed(0))
     p = fed(g).exp()
@@ -247,10 +256,67 @@ def test_load_price_moves_tasks_off_the_most_loaded_robot():
     assert torch.all(after.max(1).values < before.max(1).values)
 
 
+def test_own_set_spacing_and_load_on_a_line():
+    import numpy as np
+
+    from halo_vrp.own_set import own_set_load, own_set_spacing
+
+    x = np.array([0.0, 1, 3, 10])  # four tasks on a line, robots at 0
+    order = np.argsort(np.abs(x[:, None] - x[None]), axis=1)[:, 1:]  # nearest first, not self
+    nbr_d = np.abs(x[:, None] - x[order])
+    assign = np.array([0, 0, 1, 0])
+    seen = np.array([True, True, True, True])
+    out = np.empty(4)
+    own_set_spacing(assign, order, nbr_d, seen, out)
+    # task 0: its robot's nearest tasks are 1 and 10 away; task 2 has no mate on its robot: its
+    # farthest neighbour (7) counts twice
+    assert out.tolist() == pytest.approx([5.5, 5.0, 7.0, 9.5])
+    load = np.empty(2)
+    own_set_load(assign, order, nbr_d, np.abs(x)[:, None].repeat(2, 1), seen, load)
+    assert load.tolist() == pytest.approx([5.5 + 5.0 + 9.5 + 0.73 * 2 * 10, 7.0 + 0.73 * 2 * 3])
+    seen[3] = False  # an unseen task counts nowhere
+    own_set_spacing(assign, order, nbr_d, seen, out)
+    assert out[3] == 0 and out[0] == pytest.approx(5.5)
+
+
+def test_own_set_price_evens_the_hard_loads():
+    import numpy as np
+
+    from halo_vrp.model import _task_neighbours
+    from halo_vrp.own_set import own_set_load
+
+    net = _plain_default()
+    fed = with_load_feedback(net, 12, 4.0, 0.8, "own-set")
+    assert len(fed.prices) == 0 and fed.price_gain.shape == (12,)
+    depot = torch.full((4, 5, 2), 0.3)
+    _, tasks = _batch(9, b=4, m=5, n=60)
+    g = build_graph(depot, depot, tasks)
+    d, idx = (t.numpy() for t in _task_neighbours(g, 16))
+    dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1).numpy()
+
+    def spread(model):  # longest over mean estimated load of the greedy allocation, per graph
+        assign = model(g).argmax(-1).numpy()
+        out = []
+        for b in range(4):
+            load = np.empty(5)
+            own_set_load(assign[b], idx[b], d[b].astype(float), dist[b], np.ones(60, bool), load)
+            out.append(load.max() / load.mean())
+        return np.mean(out)
+
+    assert spread(fed) < spread(net)
+    logp = fed(g)  # the gains are learnable: log P depends on them
+    logp[:, :, 0][torch.isfinite(logp[:, :, 0])].sum().backward()
+    assert fed.price_gain.grad is not None and fed.price_gain.grad.abs().sum() > 0
+
+
 def test_shipped_default_is_its_trained_network_with_load_feedback_added():
     net = load_default_model()
     cfg = ModelConfig.named("default")
-    rebuilt = with_load_feedback(with_load_feedback(net, 0, 0.0), cfg.load_rounds, cfg.load_price)
+    assert net.config == cfg
+    plain = with_load_feedback(net, 0, 0.0)
+    rebuilt = with_load_feedback(
+        plain, cfg.load_rounds, cfg.load_price, cfg.load_decay, cfg.load_estimate
+    )
     robots, tasks = _batch(8, m=5, n=40)
     g = build_graph(robots, robots, tasks)
     assert torch.equal(net(g), rebuilt(g))

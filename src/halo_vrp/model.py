@@ -15,7 +15,7 @@ Forward pass (SPEC section 3; the paper's Methods section)::
         h_t^{l+1} = mean(h_t^l, a_n)
         [h <- h + FFN(LayerNorm(h))]              default only
     u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
-    [u_ij -= price_r(expected load of robot i under softmax(u))]   load_rounds times
+    [u_ij -= price_r(estimated load of robot i under softmax(u))]  load_rounds times
     log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
 
 Two named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
@@ -27,9 +27,9 @@ features, dynamic multi-head attention, an attention robot-robot channel, two la
 pairwise geometric compatibility term, and a learnable angular prior that starts the policy at
 "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
 learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
-drifting away from them, and three rounds of load feedback that price each robot by the
-expected load the network's own softmax gives it (greedy decoding of a one-shot network
-otherwise leaves the longest route about 9 % above the mean at 5 robots).
+drifting away from them, and twelve rounds of load feedback that price each robot by the
+route length it would get from the network's own allocation (greedy decoding of a one-shot
+network otherwise leaves the longest route about 9 % above the mean at 5 robots).
 """
 
 from __future__ import annotations
@@ -44,12 +44,14 @@ from torch import nn
 
 from halo_vrp.errors import HaloError
 from halo_vrp.graph import GraphBatch
+from halo_vrp.own_set import OWN_SET_K, own_set_rounds
 
 FORMAT = "halo_vrp.model"
 FORMAT_VERSION = 1
 ATTENTIONS = ("gat", "gatv2")
 ROBOT_CHANNELS = ("gin", "attention")
 SYMMETRIES = ("none", "index", "mass", "cost")
+LOAD_ESTIMATES = ("linear", "own-set")
 
 
 @dataclass(frozen=True)
@@ -108,20 +110,34 @@ class ModelConfig:
         ``softplus(w) = w_0`` at initialisation; 0: no prior. Needs a symmetry breaker.
     load_rounds
         Rounds of load feedback after the scores (0: none). Each round prices every robot by
-        the load the current softmax gives it and subtracts the price from its scores::
+        the load ``L_i`` the current softmax ``P`` gives it (``load_estimate``) and subtracts
+        the price from its scores::
 
-            c_ji  = s_j + 2 (M / N) |t_j - l_i|      estimated cost of task j on robot i
-            L_i   = sum_j P_ji c_ji                  expected load (s_j: spacing, see below)
             x_i   = (L_i / mean_i' L_i' - 1, (M / N) sum_j P_ji - 1)
             u_ji -= a_r x_i0 + MLP_r(x_i)
 
-        ``s_j`` is the mean distance of task ``j`` to its two nearest tasks (the sweep's
-        estimate). A one-shot network balances loads only through what message passing tells
-        each robot; this gives it its own expected loads, so greedy decoding can even them out
-        (the prices ``--balance`` searches for with the router, here learned and router-free).
-    load_price
-        Initial gain ``a_r`` of every round (learnable). The MLPs' last layers start at zero,
-        so with ``load_price = 0`` a trained model gains the rounds without changing.
+        A one-shot network balances loads only through what message passing tells each robot;
+        this gives it its own loads, so greedy decoding can even them out (the prices
+        ``--balance`` searches for with the router, here router-free).
+    load_estimate
+        How a round estimates a robot's route length (``s_j``: the mean distance of task ``j``
+        to its two nearest tasks, ``d_ji = |t_j - l_i|``):
+
+        - ``linear``: ``L_i = sum_j P_ji (s_j + 2 (M / N) d_ji)``, the sweep's estimate
+          (differentiable);
+        - ``own-set``: on the hard allocation ``A_j = argmax_i P_ji``, ``L_i = sum_{A_j = i}
+          s_ji + 0.73 x 2 max_{A_j = i} d_ji``, with ``s_ji`` the mean distance of ``j`` to its
+          two nearest tasks *of the same robot* (among its 16 nearest; a missing one counts the
+          16th distance). On greedy allocations of generated instances it predicts a robot's
+          relative route length far better (correlation 0.79 against 0.45 for ``linear``;
+          ``0.73`` is the least-squares weight of that fit). No gradient flows through it, so
+          its rounds have no MLP (``u_ji -= a_r x_i0``, the gains are their only parameters)
+          and run compiled (:mod:`halo_vrp.own_set`).
+    load_price, load_decay
+        Initial gain ``a_r = load_price * load_decay^r`` of round ``r = 0, 1, ...`` (learnable):
+        decaying gains let many rounds settle instead of oscillating around the balance. The
+        MLPs' last layers start at zero, so with ``load_price = 0`` a trained model gains the
+        rounds without changing.
     """
 
     hidden: int = 64
@@ -138,6 +154,8 @@ class ModelConfig:
     prior: float = 0.0
     load_rounds: int = 0
     load_price: float = 0.0
+    load_estimate: str = "linear"
+    load_decay: float = 1.0
 
     def __post_init__(self) -> None:
         if self.hidden < 1 or self.layers < 1 or self.heads < 1:
@@ -148,6 +166,7 @@ class ModelConfig:
             ("attention", self.attention, ATTENTIONS),
             ("robot_channel", self.robot_channel, ROBOT_CHANNELS),
             ("symmetry", self.symmetry, SYMMETRIES),
+            ("load_estimate", self.load_estimate, LOAD_ESTIMATES),
         ):
             if value not in allowed:
                 raise HaloError(f"unknown {name} {value!r}; choose from {allowed}")
@@ -159,6 +178,8 @@ class ModelConfig:
             raise HaloError("clip, knn and load_rounds must be non-negative")
         if self.load_price and not self.load_rounds:
             raise HaloError("load_price needs load_rounds >= 1")
+        if not 0 < self.load_decay <= 1:
+            raise HaloError(f"load_decay must lie in (0, 1], got {self.load_decay}")
 
     @classmethod
     def named(cls, name: str) -> ModelConfig:
@@ -189,8 +210,10 @@ PRESETS = {
         pair=True,
         prior=3.0,
         clip=3.0,
-        load_rounds=3,
-        load_price=2.0,
+        load_rounds=12,
+        load_price=4.0,
+        load_estimate="own-set",
+        load_decay=0.8,
     ),
 }
 
@@ -375,15 +398,27 @@ def _route_share(
     return torch.where(tmask, share, 0.0)
 
 
-def _spacing(g: GraphBatch) -> torch.Tensor:
-    """Mean distance of each task to its two nearest tasks, shape ``(B, N)``, 0 for padding."""
+def _task_neighbours(g: GraphBatch, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each task's ``k`` nearest other tasks, nearest first: distances and indices (B, N, <=k).
+
+    A missing neighbour (padding, or fewer than ``k`` other tasks) has distance ``inf``.
+    """
     tmask = g.task_mask
     n = tmask.shape[1]
     far = ~(tmask[:, None, :] & tmask[:, :, None]) | torch.eye(n, dtype=torch.bool)[None]
     d = torch.cdist(g.task_xy, g.task_xy).masked_fill(far, math.inf)
-    near = d.topk(min(2, n), dim=-1, largest=False).values  # (B, N, <=2)
+    near = d.topk(min(k, n), dim=-1, largest=False)
+    return near.values, near.indices
+
+
+def _spacing(g: GraphBatch, near: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean distance of each task to its two nearest tasks, shape ``(B, N)``, 0 for padding.
+
+    ``near``: the distances of :func:`_task_neighbours` (any ``k >= 2``) when the caller has them.
+    """
+    near = (_task_neighbours(g, 2)[0] if near is None else near)[..., :2]  # (B, N, <=2)
     spacing = torch.where(near.isfinite(), near, 0.0).sum(-1) / near.isfinite().sum(-1).clamp(min=1)
-    return torch.where(tmask, spacing, 0.0)
+    return torch.where(g.task_mask, spacing, 0.0)
 
 
 def _price_mlp() -> nn.Module:
@@ -419,10 +454,13 @@ class HaloNet(nn.Module):
         self.pair = None
         if cfg.pair:
             self.pair = nn.Sequential(nn.Linear(5, 16), nn.ReLU(), nn.Linear(16, 1))
-        self.prices = nn.ModuleList(_price_mlp() for _ in range(cfg.load_rounds))
+        # the own-set estimate carries no gradient: its rounds' only parameters are the gains
+        mlps = cfg.load_rounds if cfg.load_estimate == "linear" else 0
+        self.prices = nn.ModuleList(_price_mlp() for _ in range(mlps))
         self.price_gain = None
         if cfg.load_rounds:
-            self.price_gain = nn.Parameter(torch.full((cfg.load_rounds,), float(cfg.load_price)))
+            decay = cfg.load_decay ** torch.arange(cfg.load_rounds, dtype=torch.float32)
+            self.price_gain = nn.Parameter(float(cfg.load_price) * decay)
 
     def pair_features(self, g: GraphBatch, phi: torch.Tensor) -> torch.Tensor:
         """(B, N, M, 5): ``(cos, sin)(theta_j - phi_i), t_j - l_i, |t_j - l_i|``."""
@@ -490,8 +528,13 @@ class HaloNet(nn.Module):
 
     def forward(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None) -> torch.Tensor:
         """``log P`` (B, N, M); ``anchor_shift`` (B,) turns the symmetry breaker's anchors."""
-        # the task spacing feeds the cost anchors and the load feedback: computed once
-        spacing = _spacing(g) if len(self.prices) or self.config.symmetry == "cost" else None
+        # the task neighbours feed the cost anchors and the load feedback: computed once
+        near = spacing = None
+        rounds = self.config.load_rounds
+        if rounds or self.config.symmetry == "cost":
+            own_set = rounds and self.config.load_estimate == "own-set"
+            near = _task_neighbours(g, OWN_SET_K if own_set else 2)
+            spacing = _spacing(g, near[0])
         x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g, anchor_shift, spacing)
         h_t, h_r = self.embed_t(x_t), self.embed_r(x_r)
         for layer in self.layers:
@@ -510,41 +553,69 @@ class HaloNet(nn.Module):
             spacing2 = (m_real / (2 * math.pi)) ** 2 * 2 * (1 - pf[..., 0])
             u = u - nn.functional.softplus(self.prior) * spacing2
         view = g.task_robot.transpose(1, 2)  # (B, N, M)
-        if len(self.prices):
-            u = self._load_feedback(g, u, view, spacing)
+        if rounds:
+            u = self._load_feedback(g, u, view, spacing, near)
         logp = torch.log_softmax(u.masked_fill(~view, -1e9), dim=-1)
         return logp.masked_fill(~view, -math.inf)
 
     def _load_feedback(
-        self, g: GraphBatch, u: torch.Tensor, view: torch.Tensor, spacing: torch.Tensor
+        self,
+        g: GraphBatch,
+        u: torch.Tensor,
+        view: torch.Tensor,
+        spacing: torch.Tensor,
+        near: tuple[torch.Tensor, torch.Tensor],
     ) -> torch.Tensor:
         """``u`` (B, N, M) less the load prices of ``load_rounds`` rounds (see ModelConfig).
 
-        ``view`` (B, N, M) bool: robots that see each task; ``spacing`` (B, N): :func:`_spacing`.
+        ``view`` (B, N, M) bool: robots that see each task; ``spacing`` (B, N): :func:`_spacing`;
+        ``near``: :func:`_task_neighbours` (``OWN_SET_K`` of them for ``own-set``). The returned
+        scores may hold ``-1e9`` where ``view`` is false.
         """
-        rmask = g.robot_mask
-        m_real = rmask.sum(1).clamp(min=1).to(u.dtype)[:, None]  # (B, 1)
-        n_real = g.task_mask.sum(1).clamp(min=1).to(u.dtype)[:, None]
+        tmask = g.task_mask
         dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1)  # (B, N, M)
-        cost = spacing[..., None] + 2 * (m_real / n_real)[..., None] * dist
+        if self.config.load_estimate == "own-set":  # compiled rounds, see halo_vrp.own_set
+            x = own_set_rounds(
+                *(t.detach().numpy() for t in (u, view, near[1], near[0], dist, g.robot_mask)),
+                self.price_gain.detach().double().numpy(),
+            )
+            x = torch.as_tensor(x, dtype=u.dtype)  # (R, B, M)
+            return u - (self.price_gain[:, None, None] * x).sum(0)[:, None, :]
+        rmask = g.robot_mask.to(u.dtype)  # float masks, converted once for all rounds
+        viewf = view.to(u.dtype)
+        m_real = rmask.sum(1).clamp(min=1)[:, None]  # (B, 1)
+        per_task = m_real / tmask.sum(1).clamp(min=1).to(u.dtype)[:, None]  # M / N
+        cost = spacing[..., None] + 2 * per_task[..., None] * dist
+        # masked once: the prices shift whole columns, so the masked entries stay masked
+        u = u.masked_fill(~view, -1e9)
         for gain, mlp in zip(self.price_gain, self.prices, strict=True):
-            p = torch.softmax(u.masked_fill(~view, -1e9), dim=-1) * view  # (B, N, M)
+            p = torch.softmax(u, dim=-1) * viewf  # (B, N, M)
             load = (p * cost).sum(1)  # (B, M)
             mean = (load * rmask).sum(1, keepdim=True) / m_real
-            share = p.sum(1) * m_real / n_real - 1
+            share = p.sum(1) * per_task - 1
             x = torch.stack([load / mean.clamp(min=1e-9) - 1, share], -1) * rmask[..., None]
             u = u - (gain * x[..., 0] + mlp(x)[..., 0])[:, None, :]
         return u
 
 
-def with_load_feedback(model: HaloNet, rounds: int, price: float) -> HaloNet:
-    """A copy of ``model`` with ``rounds`` load-feedback rounds of initial gain ``price``.
+def with_load_feedback(
+    model: HaloNet,
+    rounds: int,
+    price: float,
+    decay: float = 1.0,
+    estimate: str = "linear",
+) -> HaloNet:
+    """A copy of ``model`` with ``rounds`` load-feedback rounds of initial gains ``price decay^r``.
 
     The trained weights are copied; the rounds' MLPs start at zero, so the new network prices
-    each robot by ``price (L_i / mean L - 1)`` per round (see :class:`ModelConfig`).
+    each robot by ``price decay^r (L_i / mean L - 1)`` in round ``r``, ``L`` by ``estimate``
+    (see :class:`ModelConfig`).
     """
     rounds_keys = ("prices.", "price_gain")  # the state_dict entries of the rounds
-    fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price))
+    changes = {"load_decay": decay, "load_estimate": estimate}
+    if not rounds:  # the plain network: no estimate to speak of
+        changes = {"load_decay": 1.0, "load_estimate": "linear"}
+    fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price, **changes))
     own = {k: v for k, v in model.state_dict().items() if not k.startswith(rounds_keys)}
     missing, unexpected = fed.load_state_dict(own, strict=False)
     if unexpected or any(not k.startswith(rounds_keys) for k in missing):
