@@ -9,12 +9,12 @@ the rounds even the routes out. Every row is the shipped trained weights with th
 :class:`halo_vrp.model.ModelConfig` replaced by one variant. Loads per robot ``i`` with
 probabilities ``P_ji`` (B, N, M):
 
-- ``linear`` (shipped before this study): ``sum_j P_ji (s_j + 2 (M / N) d_ji)``, ``s_j`` the
+- ``linear`` (shipped): ``sum_j P_ji (s_j + 2 (M / N) d_ji)``, ``s_j`` the
   mean distance of task ``j`` to its two nearest tasks, ``d_ji`` its distance from robot ``i``;
 - ``farthest``: ``sum_j P_ji s_j + 2 E[max_j d_ji]``, the expected farthest task when each task
   joins robot ``i`` independently with probability ``P_ji`` (out to it and back);
 - ``blend``: half the radial terms of the two;
-- ``own-set`` (shipped since this study): on the hard (argmax) allocation, the mean distance of
+- ``own-set`` (benchmarked, not shipped): on the hard (argmax) allocation, the mean distance of
   each task to its two nearest tasks *of the same robot* plus ``0.73 x 2 max_j d_ji`` (the
   weights of a least-squares fit of routed lengths, seeds 70000+, where it predicts a robot's
   relative route length best: r = 0.79 against 0.45 for ``linear``).
@@ -64,7 +64,7 @@ CASES = {
 # name: (estimate, rounds, gain, decay, temperature)
 VARIANTS = {
     "no rounds": (None, 0, 0.0, 1.0, 1.0),
-    "linear 3 x 2 (shipped before)": ("linear", 3, 2.0, 1.0, 1.0),
+    "linear 3 x 2 (shipped)": ("linear", 3, 2.0, 1.0, 1.0),
     "linear 3 x 2, T 0.5": ("linear", 3, 2.0, 1.0, 0.5),
     "linear 3 x 5": ("linear", 3, 5.0, 1.0, 1.0),
     "linear 12 x 4 * 0.8": ("linear", 12, 4.0, 0.8, 1.0),
@@ -72,7 +72,7 @@ VARIANTS = {
     "blend 3 x 3": ("blend", 3, 3.0, 1.0, 1.0),
     "own-set 3 x 2": ("own-set", 3, 2.0, 1.0, 1.0),
     "own-set 6 x 4 * 0.8": ("own-set", 6, 4.0, 0.8, 1.0),
-    "own-set 12 x 4 * 0.8 (shipped now)": ("own-set", 12, 4.0, 0.8, 1.0),
+    "own-set 12 x 4 * 0.8 (offline_ownset)": ("own-set", 12, 4.0, 0.8, 1.0),
     "own-set 12 x 3 * 0.85": ("own-set", 12, 3.0, 0.85, 1.0),
     "own-set 20 x 4 * 0.85": ("own-set", 20, 4.0, 0.85, 1.0),
 }
@@ -149,7 +149,7 @@ def main() -> None:
         k: [generate(n, m, seed=50000 + s, depot=dep) for s in range(c)]
         for k, (n, m, dep, c) in CASES.items()
     }
-    library = variant(base, *VARIANTS["linear 3 x 2 (shipped before)"])
+    library = variant(base, *VARIANTS["linear 3 x 2 (shipped)"])
     study = StudyNet(library.config)
     study.load_state_dict(library.state_dict())
     check_linear(library, study, insts["u99m5"][0])

@@ -5,8 +5,9 @@
 Same generated instances (paper protocol: 10 robots at a centre depot, seeds 50000+; 20 at
 n = 100, 6 at n = 1000), the two models interleaved instance by instance so machine noise hits
 both alike; prints mean and median milliseconds of :func:`halo_vrp.policy.allocate` (network +
-numba router) and the ratios to the network without rounds. ``linear`` is the same weights with
-the rounds shipped before (3 rounds of the ``linear`` estimate). One thread.
+numba router) and the ratios to the network without rounds. ``own-set`` is the same weights with
+12 rounds of the ``own-set`` estimate (gains 4 x 0.8^r, compiled; measured, not shipped, see the
+README). One thread.
 """
 
 import os
@@ -31,7 +32,8 @@ def main() -> None:
     router = NumbaRouter()
     fed = load_default_model()
     plain = with_load_feedback(fed, 0, 0.0)
-    models = {"without": plain, "linear": with_load_feedback(plain, 3, 2.0), "shipped": fed}
+    own_set = with_load_feedback(plain, 12, 4.0, 0.8, "own-set")
+    models = {"without": plain, "shipped": fed, "own-set": own_set}
     for n, count in ((100, 20), (1000, 6)):
         insts = [generate(n, 10, seed=50000 + s, depot="centre") for s in range(count)]
         for model in models.values():  # warm-up (numba compilation, allocator caches)

@@ -335,11 +335,7 @@ def test_traced_network_matches_the_eager_one():
     from halo_vrp.graph import build_graph
     from halo_vrp.online.halo import TRACED_MIN_TASKS, _shipped_model, _traced_model
 
-    # the default network's own-set load feedback runs in numba, which a trace cannot record:
-    # the check against the eager model must catch that, and the eager model runs
-    assert _shipped_model("default").config.load_estimate == "own-set"
-    assert _traced_model("default") is None
-    for name in ("online",):
+    for name in ("online", "default"):
         model, traced = _shipped_model(name), _traced_model(name)
         assert traced is not None
         rng = np.random.default_rng(5)

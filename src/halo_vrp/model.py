@@ -27,9 +27,9 @@ features, dynamic multi-head attention, an attention robot-robot channel, two la
 pairwise geometric compatibility term, and a learnable angular prior that starts the policy at
 "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
 learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
-drifting away from them, and twelve rounds of load feedback that price each robot by the
-route length it would get from the network's own allocation (greedy decoding of a one-shot
-network otherwise leaves the longest route about 9 % above the mean at 5 robots).
+drifting away from them, and three rounds of load feedback that price each robot by the
+expected load the network's own softmax gives it (greedy decoding of a one-shot network
+otherwise leaves the longest route about 9 % above the mean at 5 robots).
 """
 
 from __future__ import annotations
@@ -210,10 +210,8 @@ PRESETS = {
         pair=True,
         prior=3.0,
         clip=3.0,
-        load_rounds=12,
-        load_price=4.0,
-        load_estimate="own-set",
-        load_decay=0.8,
+        load_rounds=3,
+        load_price=2.0,
     ),
 }
 
