@@ -2,10 +2,11 @@
 
     python benchmarks/eval_weights.py c50,c100,u99m5,u100,pr100,c1000,u1000 A.pt,B.pt
 
-Cases: ``c50`` n=50 m=10 centre (64), ``c100`` n=100 m=10 centre (64), ``u99m5`` n=99 m=5
-one random depot (64), ``u100`` n=100 m=10 one random depot (32), ``pr100`` n=100 m=10 depot
-per robot (32), ``c1000`` / ``u1000`` n=1000 m=10 centre / one random depot (8). The sweep runs
-on the same instances with the same numba router; no polish anywhere. One thread.
+Cases: ``c50`` n=50 m=10 centre (64), ``c100`` n=100 m=10 centre (64), ``u99m5`` / ``u99m3``
+n=99 m=5 / m=3 one random depot (64 / 32), ``u100`` n=100 m=10 one random depot (32),
+``pr100`` n=100 m=10 depot per robot (32), ``c1000`` / ``u1000`` n=1000 m=10 centre / one random
+depot (8). The sweep runs on the same instances with the same numba router; no polish anywhere.
+One thread.
 """
 
 import os
@@ -27,6 +28,7 @@ CASES = {
     "c50": (50, 10, "centre", 64),
     "c100": (100, 10, "centre", 64),
     "u99m5": (99, 5, "uniform", 64),
+    "u99m3": (99, 3, "uniform", 32),
     "u100": (100, 10, "uniform", 32),
     "pr100": (100, 10, "per-robot", 32),
     "c1000": (1000, 10, "centre", 8),

@@ -41,6 +41,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from eval_weights import CASES as DEV_CASES  # noqa: E402  (a sibling script)
 
 from halo_vrp import generate  # noqa: E402
 from halo_vrp.baselines.sweep import solve_sweep  # noqa: E402
@@ -53,14 +54,9 @@ from halo_vrp.model import (  # noqa: E402
 from halo_vrp.policy import allocate, offline_log_probs  # noqa: E402
 from halo_vrp.routing.numba_router import NumbaRouter  # noqa: E402
 
-CASES = {
-    "u99m5": (99, 5, "uniform", 512),
-    "c100": (100, 10, "centre", 128),
-    "u99m3": (99, 3, "uniform", 128),
-    "pr100": (100, 10, "per-robot", 128),
-    "c1000": (1000, 10, "centre", 16),
-    "u1000": (1000, 10, "uniform", 16),
-}
+# the dev cases of eval_weights.py, more instances of each (greedy is cheap)
+COUNTS = {"u99m5": 512, "c100": 128, "u99m3": 128, "pr100": 128, "c1000": 16, "u1000": 16}
+CASES = {key: (*DEV_CASES[key][:3], count) for key, count in COUNTS.items()}
 # name: (estimate, rounds, gain, decay, temperature)
 VARIANTS = {
     "no rounds": (None, 0, 0.0, 1.0, 1.0),
