@@ -15,7 +15,8 @@ robot ``i``: out to the farthest task and back, plus the spacing of the tasks in
 
 Why numba rather than torch: the rounds are sequential (each argmax depends on the prices
 before it) and their tensors are tiny, so in torch each round was some fifty operations of
-fixed dispatch cost, about 1 ms per round at 100 tasks (12 ms of a 14 ms forward). No gradient
+fixed dispatch cost, about 1 ms per round at 100 tasks (12 rounds added 12 ms to a 13 ms
+forward; compiled, they add about 0.5 ms, see benchmarks/time_load_feedback.py). No gradient
 flows through the estimate (it is a function of an argmax), so computing it outside autograd
 loses nothing: the kernel returns the ``x_r`` and the network subtracts ``sum_r a_r x_r``
 with its learnable gains ``a_r`` in torch.

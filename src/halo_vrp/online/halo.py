@@ -107,8 +107,8 @@ def _traced_model(name: str):
     the forward branches on the task count in Python (no task; fewer than the two nearest
     neighbours of the spacing estimate): it is used from :data:`TRACED_MIN_TASKS` tasks on.
     It is checked against the eager model on shapes unlike the traced one, and not used on
-    any difference or if tracing fails (some custom checkpoint, or the ``default`` network,
-    whose own-set load feedback runs in numba outside the trace); results are bit-identical.
+    any difference or if tracing fails (some custom checkpoint, or a network with ``own-set``
+    load feedback, which runs in numba outside the trace); results are bit-identical.
     """
     from halo_vrp.graph import GraphBatch, build_graph
 
