@@ -570,7 +570,6 @@ class HaloNet(nn.Module):
         ``near``: :func:`_task_neighbours` (``OWN_SET_K`` of them for ``own-set``). The returned
         scores may hold ``-1e9`` where ``view`` is false.
         """
-        tmask = g.task_mask
         dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1)  # (B, N, M)
         if self.config.load_estimate == "own-set":  # compiled rounds, see halo_vrp.own_set
             x = own_set_rounds(
@@ -582,7 +581,7 @@ class HaloNet(nn.Module):
         rmask = g.robot_mask.to(u.dtype)  # float masks, converted once for all rounds
         viewf = view.to(u.dtype)
         m_real = rmask.sum(1).clamp(min=1)[:, None]  # (B, 1)
-        per_task = m_real / tmask.sum(1).clamp(min=1).to(u.dtype)[:, None]  # M / N
+        per_task = m_real / g.task_mask.sum(1).clamp(min=1).to(u.dtype)[:, None]  # M / N
         cost = spacing[..., None] + 2 * per_task[..., None] * dist
         # masked once: the prices shift whole columns, so the masked entries stay masked
         u = u.masked_fill(~view, -1e9)

@@ -215,23 +215,25 @@ def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[f
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
     log_prob = chosen.sum(-1)  # (B, K)
-    routed = assign.reshape(b * k, n).numpy()
-    extra = 0  # the greedy baseline routes each instance's greedy allocation with the samples
+    routed = assign  # the greedy baseline routes each instance's argmax as one more allocation
     if cfg.baseline == "greedy":
-        routed, extra = np.concatenate([routed, logp.argmax(-1).numpy()]), b
+        routed = torch.cat([assign, logp.argmax(-1)[:, None]], 1)  # (B, K + 1, N)
+    copies = routed.shape[1]
     lengths, _ = route_allocation(
         router,
-        np.concatenate([np.repeat(tasks, k, 0), tasks[:extra]]),
-        routed,
-        np.concatenate([np.repeat(starts, k, 0), starts[:extra]]),
-        np.concatenate([np.repeat(ends, k, 0), ends[:extra]]),
+        np.repeat(tasks, copies, 0),
+        routed.reshape(b * copies, n).numpy(),
+        np.repeat(starts, copies, 0),
+        np.repeat(ends, copies, 0),
     )
-    greedy = torch.as_tensor(lengths[b * k :].max(1), dtype=torch.float32) if extra else None
-    lengths = lengths[: b * k]
-    cost = torch.as_tensor(lengths.max(1).reshape(b, k), dtype=torch.float32)
+    lengths = lengths.reshape(b, copies, -1)  # (B, K [+ 1], M)
+    greedy = None
+    if copies > k:
+        greedy = torch.as_tensor(lengths[:, k].max(-1), dtype=torch.float32)
+    cost = torch.as_tensor(lengths[:, :k].max(-1), dtype=torch.float32)
     loss = reinforce_loss(log_prob, cost, cfg.baseline, cfg.normalise_advantage, greedy)
     if cfg.robot_credit > 0:
-        per_robot = torch.as_tensor(lengths.reshape(b, k, -1), dtype=torch.float32)
+        per_robot = torch.as_tensor(lengths[:, :k], dtype=torch.float32)
         loss = loss + cfg.robot_credit * robot_credit_loss(chosen, assign, per_robot)
     frac = (step - 1) / max(1, cfg.steps - 1)
     for group in optimizer.param_groups:  # stateless schedule: resumes exactly
