@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--load-price", type=float, default=0.0, help="their initial gain")
     ap.add_argument("--load-decay", type=float, default=1.0, help="gain decay per round")
     ap.add_argument("--load-estimate", choices=LOAD_ESTIMATES, default="linear")
+    ap.add_argument("--load-keep-best", action="store_true", help="hard estimates: best round")
     args = ap.parse_args()
     cfg = TrainConfig(
         model="default",
@@ -55,6 +56,7 @@ def main() -> None:
             "load_price": args.load_price,
             "load_decay": args.load_decay if args.load_rounds else 1.0,
             "load_estimate": args.load_estimate if args.load_rounds else "linear",
+            "load_keep_best": args.load_keep_best and args.load_rounds > 0,
         },
         steps=args.steps,
         batch_size=16,
@@ -74,7 +76,12 @@ def main() -> None:
     if not ckpt.is_file():
         init = load_model(args.init) if args.init else load_default_model()
         model = with_load_feedback(
-            init, args.load_rounds, args.load_price, args.load_decay, args.load_estimate
+            init,
+            args.load_rounds,
+            args.load_price,
+            args.load_decay,
+            args.load_estimate,
+            args.load_keep_best,
         )
         if model.config != cfg.model_config:
             raise SystemExit(f"{args.init or 'default'} is not a {cfg.model} network")

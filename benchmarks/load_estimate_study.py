@@ -16,19 +16,23 @@ probabilities ``P_ji`` (B, N, M):
 - ``blend``: half the radial terms of the two;
 - ``own-set`` (benchmarked, not shipped): on the hard (argmax) allocation, the mean distance of
   each task to its two nearest tasks *of the same robot* plus ``0.73 x 2 max_j d_ji`` (the
-  weights of a least-squares fit of routed lengths, seeds 70000+, where it predicts a robot's
-  relative route length best: r = 0.79 against 0.45 for ``linear``).
+  weights of a least-squares fit of routed lengths, seeds 70000+: r = 0.79 against 0.45 for
+  ``linear``);
+- ``hull`` (shipped since session 14): on the hard allocation, the perimeter of the convex hull
+  of the robot's tasks and depot plus ``0.36 sqrt(c A)`` (``benchmarks/fit_hull_estimate.py``).
 
-``linear`` and ``own-set`` run the library's code (``ModelConfig.load_estimate``); the others,
-and any temperature, run :class:`StudyNet`, which the script first checks against the library's
-``linear`` rounds.
+``linear``, ``own-set`` and ``hull`` run the library's code (``ModelConfig.load_estimate``); the
+others, and any temperature, run :class:`StudyNet`, which the script first checks against the
+library's ``linear`` rounds.
 
 Schedules: ``R x a`` rounds at gain ``a``; ``R x a * q`` gains ``a q^r`` (decaying, so that
-more rounds converge instead of oscillating); ``T`` a softmax temperature. Instances: generated,
-seeds 50000+ (never the benchmark sets), ``u99m5`` n=99 m=5 one random depot (512), ``c100``
-n=100 m=10 centre (128), ``u99m3`` m=3 one random depot (128), ``pr100`` a depot per robot
-(128), ``c1000`` / ``u1000`` n=1000 m=10 centre / one random depot (16). Same numba router, no
-polish. ``max/mean`` is the mean over ``u99m5`` of the longest route over the mean route.
+more rounds converge instead of oscillating); ``T`` a softmax temperature; ``best``: the prices
+of the round whose estimated longest route is shortest (``load_keep_best``), not the last.
+Instances: generated, seeds 50000+ (never the benchmark sets), ``u99m5`` n=99 m=5 one random
+depot (512), ``c100`` n=100 m=10 centre (128), ``u99m3`` m=3 one random depot (128), ``pr100``
+a depot per robot (128), ``c1000`` / ``u1000`` n=1000 m=10 centre / one random depot (16). Same
+numba router, no polish. ``max/mean`` is the mean over ``u99m5`` of the longest route over the
+mean route.
 """
 
 import os
@@ -57,10 +61,10 @@ from halo_vrp.routing.numba_router import NumbaRouter  # noqa: E402
 # the dev cases of eval_weights.py, more instances of each (greedy is cheap)
 COUNTS = {"u99m5": 512, "c100": 128, "u99m3": 128, "pr100": 128, "c1000": 16, "u1000": 16}
 CASES = {key: (*DEV_CASES[key][:3], count) for key, count in COUNTS.items()}
-# name: (estimate, rounds, gain, decay, temperature)
+# name: (estimate, rounds, gain, decay, temperature[, keep_best])
 VARIANTS = {
     "no rounds": (None, 0, 0.0, 1.0, 1.0),
-    "linear 3 x 2 (shipped)": ("linear", 3, 2.0, 1.0, 1.0),
+    "linear 3 x 2 (shipped before)": ("linear", 3, 2.0, 1.0, 1.0),
     "linear 3 x 2, T 0.5": ("linear", 3, 2.0, 1.0, 0.5),
     "linear 3 x 5": ("linear", 3, 5.0, 1.0, 1.0),
     "linear 12 x 4 * 0.8": ("linear", 12, 4.0, 0.8, 1.0),
@@ -71,6 +75,11 @@ VARIANTS = {
     "own-set 12 x 4 * 0.8 (offline_ownset)": ("own-set", 12, 4.0, 0.8, 1.0),
     "own-set 12 x 3 * 0.85": ("own-set", 12, 3.0, 0.85, 1.0),
     "own-set 20 x 4 * 0.85": ("own-set", 20, 4.0, 0.85, 1.0),
+    "own-set 60 x 4 * 0.95, best": ("own-set", 60, 4.0, 0.95, 1.0, True),
+    "hull 12 x 4 * 0.8": ("hull", 12, 4.0, 0.8, 1.0),
+    "hull 60 x 4 * 0.95": ("hull", 60, 4.0, 0.95, 1.0),
+    "hull 12 x 4 * 0.8, best": ("hull", 12, 4.0, 0.8, 1.0, True),
+    "hull 60 x 4 * 0.95, best (shipped)": ("hull", 60, 4.0, 0.95, 1.0, True),
 }
 
 
@@ -114,9 +123,9 @@ class StudyNet(HaloNet):
         return u
 
 
-def variant(base: HaloNet, estimate, rounds, gain, decay, temperature) -> HaloNet:
+def variant(base: HaloNet, estimate, rounds, gain, decay, temperature, best=False) -> HaloNet:
     own = estimate in LOAD_ESTIMATES
-    fed = with_load_feedback(base, rounds, gain, decay, estimate if own else "linear")
+    fed = with_load_feedback(base, rounds, gain, decay, estimate if own else "linear", best)
     if not rounds or (own and temperature == 1.0):
         return fed
     net = StudyNet(fed.config)
@@ -145,7 +154,7 @@ def main() -> None:
         k: [generate(n, m, seed=50000 + s, depot=dep) for s in range(c)]
         for k, (n, m, dep, c) in CASES.items()
     }
-    library = variant(base, *VARIANTS["linear 3 x 2 (shipped)"])
+    library = variant(base, *VARIANTS["linear 3 x 2 (shipped before)"])
     study = StudyNet(library.config)
     study.load_state_dict(library.state_dict())
     check_linear(library, study, insts["u99m5"][0])

@@ -5,9 +5,10 @@
 Same generated instances (paper protocol: 10 robots at a centre depot, seeds 50000+; 20 at
 n = 100, 6 at n = 1000), the two models interleaved instance by instance so machine noise hits
 both alike; prints mean and median milliseconds of :func:`halo_vrp.policy.allocate` (network +
-numba router) and the ratios to the network without rounds. ``own-set`` is the same weights with
-12 rounds of the ``own-set`` estimate (gains 4 x 0.8^r, compiled; measured, not shipped, see the
-README). One thread.
+numba router) and the ratios to the network without rounds. ``shipped``: 60 rounds of the
+``hull`` estimate keeping the best (compiled); ``linear``: the 3 rounds shipped before it (gain 2,
+torch); ``own-set``: 12 rounds of the ``own-set`` estimate (gains 4 x 0.8^r, compiled; measured,
+not shipped, see the README). One thread.
 """
 
 import os
@@ -32,8 +33,9 @@ def main() -> None:
     router = NumbaRouter()
     fed = load_default_model()
     plain = with_load_feedback(fed, 0, 0.0)
+    linear = with_load_feedback(plain, 3, 2.0)
     own_set = with_load_feedback(plain, 12, 4.0, 0.8, "own-set")
-    models = {"without": plain, "shipped": fed, "own-set": own_set}
+    models = {"without": plain, "shipped": fed, "linear": linear, "own-set": own_set}
     for n, count in ((100, 20), (1000, 6)):
         insts = [generate(n, 10, seed=50000 + s, depot="centre") for s in range(count)]
         for model in models.values():  # warm-up (numba compilation, allocator caches)

@@ -20,7 +20,8 @@ from halo_vrp.train import TrainConfig, train
 
 name = "${MODEL:-default}"
 preset = ModelConfig.named(name)
-plain = {"load_rounds": 0, "load_price": 0.0, "load_estimate": "linear", "load_decay": 1.0}
+plain = {"load_rounds": 0, "load_price": 0.0, "load_estimate": "linear", "load_decay": 1.0,
+         "load_keep_best": False}
 plain = plain if preset.load_rounds else {}
 cfg = TrainConfig(model=name, model_overrides=plain, steps=${STEPS}, batch_size=16, samples=8,
                   baseline="${BASELINE:-instance}", robots_choices=${ROBOTS:-(5, 10)},
@@ -30,6 +31,6 @@ print(train(cfg, Path("$OUT"), resume=${RESUME}, progress=True))
 if plain:
     best = load_model(Path("$OUT") / "best.pt")
     fed = with_load_feedback(best, preset.load_rounds, preset.load_price, preset.load_decay,
-                             preset.load_estimate)
+                             preset.load_estimate, preset.load_keep_best)
     print(save_model(fed, Path("$OUT") / "default.pt"))
 PY

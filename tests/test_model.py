@@ -122,6 +122,8 @@ def test_config_validation():
         ModelConfig(load_estimate="exact")
     with pytest.raises(HaloError, match="load_decay"):
         ModelConfig(load_rounds=2, load_decay=0.0)
+    with pytest.raises(HaloError, match="load_keep_best"):
+        ModelConfig(load_rounds=2, load_keep_best=True)  # the linear rounds have no "best"
 
 
 def test_shipped_weights_load():
@@ -210,7 +212,13 @@ def _plain_default() -> HaloNet:
     from dataclasses import replace
 
     torch.manual_seed(0)
-    plain = {"load_rounds": 0, "load_price": 0.0, "load_estimate": "linear", "load_decay": 1.0}
+    plain = {
+        "load_rounds": 0,
+        "load_price": 0.0,
+        "load_estimate": "linear",
+        "load_decay": 1.0,
+        "load_keep_best": False,
+    }
     cfg = replace(ModelConfig.named("default"), **plain)
     return HaloNet(cfg).eval()
 
@@ -226,6 +234,9 @@ def test_load_rounds_start_as_the_network_without_them():
     assert torch.equal(net(g), own(g))
     assert torch.equal(with_load_feedback(own, 0, 0.0)(g), net(g))
     assert with_load_feedback(own, 0, 0.0).config == net.config
+    hull = with_load_feedback(net, 4, 0.0, 0.9, "hull", keep_best=True)
+    assert torch.equal(net(g), hull(g))
+    assert with_load_feedback(hull, 0, 0.0).config == net.config
     with torch.no_grad():
         fed.prices[0][2].weight.normal_(generator=torch.Generator().manual_seed(0))
     p = fed(g).exp()
@@ -259,7 +270,7 @@ def test_load_price_moves_tasks_off_the_most_loaded_robot():
 def test_own_set_spacing_and_load_on_a_line():
     import numpy as np
 
-    from halo_vrp.own_set import own_set_load, own_set_spacing
+    from halo_vrp.load_rounds import own_set_load, own_set_spacing
 
     x = np.array([0.0, 1, 3, 10])  # four tasks on a line, robots at 0
     order = np.argsort(np.abs(x[:, None] - x[None]), axis=1)[:, 1:]  # nearest first, not self
@@ -282,8 +293,8 @@ def test_own_set_spacing_and_load_on_a_line():
 def test_own_set_price_evens_the_hard_loads():
     import numpy as np
 
+    from halo_vrp.load_rounds import own_set_load
     from halo_vrp.model import _task_neighbours
-    from halo_vrp.own_set import own_set_load
 
     net = _plain_default()
     fed = with_load_feedback(net, 12, 4.0, 0.8, "own-set")
@@ -309,14 +320,79 @@ def test_own_set_price_evens_the_hard_loads():
     assert fed.price_gain.grad is not None and fed.price_gain.grad.abs().sum() > 0
 
 
+def test_hull_area_and_perimeter():
+    import numpy as np
+
+    from halo_vrp.load_rounds import hull_area_perimeter
+
+    # the unit square's corners, a point inside, one on an edge, a corner twice; equal x values
+    xs = np.array([0.0, 1, 1, 0, 0.5, 1, 0])
+    ys = np.array([0.0, 0, 1, 1, 0.5, 0.3, 0])
+    assert hull_area_perimeter(xs, ys) == pytest.approx((1.0, 4.0))
+    # collinear: no area, there and back
+    assert hull_area_perimeter(np.array([0.0, 2, 5]), np.array([1.0, 1, 1])) == pytest.approx(
+        (0.0, 10.0)
+    )
+    assert hull_area_perimeter(np.array([3.0]), np.array([4.0])) == (0.0, 0.0)
+
+
+def test_hull_load_by_hand():
+    import numpy as np
+
+    from halo_vrp.load_rounds import HULL_AREA_WEIGHT, hull_load
+
+    tasks = np.array([[1.0, 0], [1, 1], [0, 1], [3, 0], [9, 9]])
+    robots = np.array([[0.0, 0], [2, 0]])
+    depots = np.array([[0.0, 0], [4, 0]])
+    assign = np.array([0, 0, 0, 1, 1])
+    seen = np.array([True, True, True, True, False])  # task 4 is nobody's to count
+    load = np.empty(2)
+    hull_load(assign, tasks, robots, depots, seen, load)
+    # robot 0: the unit square (area 1, perimeter 4) with 3 tasks; robot 1: from (2, 0) through
+    # (3, 0) to its depot at (4, 0), a segment whose hull perimeter is 2 there and 2 back (the
+    # estimate is of a closed route; offline, where robots start at their depots, it is one)
+    assert load.tolist() == pytest.approx([4 + HULL_AREA_WEIGHT * np.sqrt(3), 4.0])
+
+
+def test_hull_rounds_keep_the_best_estimated_allocation():
+    import numpy as np
+
+    from halo_vrp.load_rounds import hull_load
+
+    net = _plain_default()
+    depot = torch.full((4, 5, 2), 0.3)
+    _, tasks = _batch(11, b=4, m=5, n=60)
+    g = build_graph(depot, depot, tasks)
+
+    def longest(model):  # estimated longest route of the greedy allocation, per graph
+        assign = model(g).argmax(-1).numpy()
+        out = []
+        for b in range(4):
+            load = np.empty(5)
+            xy = (t[b].double().numpy() for t in (g.task_xy, g.robot_xy, g.depot_xy))
+            hull_load(assign[b], *xy, np.ones(60, bool), load)
+            out.append(load.max())
+        return np.array(out)
+
+    best = with_load_feedback(net, 20, 4.0, 0.9, "hull", keep_best=True)
+    last = with_load_feedback(net, 20, 4.0, 0.9, "hull")
+    assert len(best.prices) == 0 and best.price_gain.shape == (20,)
+    # the plain allocation (round 0) and the last one are among those the best is chosen from
+    assert np.all(longest(best) <= longest(net) + 1e-9)
+    assert np.all(longest(best) <= longest(last) + 1e-9)
+    assert longest(best).mean() < longest(net).mean()
+    logp = best(g)  # the gains of the rounds before the best one get gradients
+    logp[:, :, 0][torch.isfinite(logp[:, :, 0])].sum().backward()
+    assert best.price_gain.grad is not None and best.price_gain.grad.abs().sum() > 0
+
+
 def test_shipped_default_is_its_trained_network_with_load_feedback_added():
     net = load_default_model()
     cfg = ModelConfig.named("default")
     assert net.config == cfg
     plain = with_load_feedback(net, 0, 0.0)
-    rebuilt = with_load_feedback(
-        plain, cfg.load_rounds, cfg.load_price, cfg.load_decay, cfg.load_estimate
-    )
+    rounds = (cfg.load_rounds, cfg.load_price, cfg.load_decay, cfg.load_estimate)
+    rebuilt = with_load_feedback(plain, *rounds, cfg.load_keep_best)
     robots, tasks = _batch(8, m=5, n=40)
     g = build_graph(robots, robots, tasks)
     assert torch.equal(net(g), rebuilt(g))

@@ -44,14 +44,14 @@ from torch import nn
 
 from halo_vrp.errors import HaloError
 from halo_vrp.graph import GraphBatch
-from halo_vrp.own_set import OWN_SET_K, own_set_rounds
+from halo_vrp.load_rounds import HARD_ESTIMATES, OWN_SET_K, hard_rounds
 
 FORMAT = "halo_vrp.model"
 FORMAT_VERSION = 1
 ATTENTIONS = ("gat", "gatv2")
 ROBOT_CHANNELS = ("gin", "attention")
 SYMMETRIES = ("none", "index", "mass", "cost")
-LOAD_ESTIMATES = ("linear", "own-set")
+LOAD_ESTIMATES = ("linear", *HARD_ESTIMATES)
 
 
 @dataclass(frozen=True)
@@ -128,11 +128,19 @@ class ModelConfig:
         - ``own-set``: on the hard allocation ``A_j = argmax_i P_ji``, ``L_i = sum_{A_j = i}
           s_ji + 0.73 x 2 max_{A_j = i} d_ji``, with ``s_ji`` the mean distance of ``j`` to its
           two nearest tasks *of the same robot* (among its 16 nearest; a missing one counts the
-          16th distance). On greedy allocations of generated instances it predicts a robot's
-          relative route length far better (correlation 0.79 against 0.45 for ``linear``;
-          ``0.73`` is the least-squares weight of that fit). No gradient flows through it, so
-          its rounds have no MLP (``u_ji -= a_r x_i0``, the gains are their only parameters)
-          and run compiled (:mod:`halo_vrp.own_set`).
+          16th distance; :mod:`halo_vrp.load_rounds`);
+        - ``hull``: on the hard allocation, ``L_i = P_i + 0.36 sqrt(c_i A_i)`` with ``A_i``,
+          ``P_i`` the area and perimeter of the convex hull of robot ``i``'s ``c_i`` tasks, its
+          position and its depot (:mod:`halo_vrp.load_rounds`). On routed allocations of generated
+          instances it predicts a robot's route length relative to the fleet's mean with an
+          error of 2-4 % (``benchmarks/fit_hull_estimate.py``).
+
+        No gradient flows through the hard estimates, so their rounds have no MLP (``u_ji -=
+        a_r x_i0``, the gains are their only parameters) and run compiled
+        (:mod:`halo_vrp.load_rounds`).
+    load_keep_best
+        Hard estimates only: stop the prices at the round whose allocation has the shortest
+        estimated longest route (the rounds after it are dropped), instead of the last round.
     load_price, load_decay
         Initial gain ``a_r = load_price * load_decay^r`` of round ``r = 0, 1, ...`` (learnable):
         decaying gains let many rounds settle instead of oscillating around the balance. The
@@ -156,6 +164,7 @@ class ModelConfig:
     load_price: float = 0.0
     load_estimate: str = "linear"
     load_decay: float = 1.0
+    load_keep_best: bool = False
 
     def __post_init__(self) -> None:
         if self.hidden < 1 or self.layers < 1 or self.heads < 1:
@@ -180,6 +189,8 @@ class ModelConfig:
             raise HaloError("load_price needs load_rounds >= 1")
         if not 0 < self.load_decay <= 1:
             raise HaloError(f"load_decay must lie in (0, 1], got {self.load_decay}")
+        if self.load_keep_best and self.load_estimate not in HARD_ESTIMATES:
+            raise HaloError(f"load_keep_best needs a hard load_estimate {HARD_ESTIMATES}")
 
     @classmethod
     def named(cls, name: str) -> ModelConfig:
@@ -210,8 +221,11 @@ PRESETS = {
         pair=True,
         prior=3.0,
         clip=3.0,
-        load_rounds=3,
-        load_price=2.0,
+        load_rounds=60,
+        load_price=4.0,
+        load_decay=0.95,
+        load_estimate="hull",
+        load_keep_best=True,
     ),
 }
 
@@ -452,7 +466,7 @@ class HaloNet(nn.Module):
         self.pair = None
         if cfg.pair:
             self.pair = nn.Sequential(nn.Linear(5, 16), nn.ReLU(), nn.Linear(16, 1))
-        # the own-set estimate carries no gradient: its rounds' only parameters are the gains
+        # the hard estimates carry no gradient: their rounds' only parameters are the gains
         mlps = cfg.load_rounds if cfg.load_estimate == "linear" else 0
         self.prices = nn.ModuleList(_price_mlp() for _ in range(mlps))
         self.price_gain = None
@@ -571,10 +585,16 @@ class HaloNet(nn.Module):
         scores may hold ``-1e9`` where ``view`` is false.
         """
         dist = (g.task_xy[:, :, None] - g.robot_xy[:, None]).norm(dim=-1)  # (B, N, M)
-        if self.config.load_estimate == "own-set":  # compiled rounds, see halo_vrp.own_set
-            x = own_set_rounds(
-                *(t.detach().numpy() for t in (u, view, near[1], near[0], dist, g.robot_mask)),
+        estimate = self.config.load_estimate
+        if estimate in HARD_ESTIMATES:  # compiled rounds, see halo_vrp.load_rounds
+            xy = (g.task_xy, g.robot_xy, g.depot_xy)
+            x = hard_rounds(
+                *(t.detach().numpy() for t in (u, view, near[1], near[0], dist)),
+                *(t.detach().double().numpy() for t in xy),
+                g.robot_mask.numpy(),
                 self.price_gain.detach().double().numpy(),
+                HARD_ESTIMATES.index(estimate),
+                self.config.load_keep_best,
             )
             x = torch.as_tensor(x, dtype=u.dtype)  # (R, B, M)
             return u - (self.price_gain[:, None, None] * x).sum(0)[:, None, :]
@@ -601,17 +621,18 @@ def with_load_feedback(
     price: float,
     decay: float = 1.0,
     estimate: str = "linear",
+    keep_best: bool = False,
 ) -> HaloNet:
     """A copy of ``model`` with ``rounds`` load-feedback rounds of initial gains ``price decay^r``.
 
     The trained weights are copied; the rounds' MLPs start at zero, so the new network prices
-    each robot by ``price decay^r (L_i / mean L - 1)`` in round ``r``, ``L`` by ``estimate``
-    (see :class:`ModelConfig`).
+    each robot by ``price decay^r (L_i / mean L - 1)`` in round ``r``, ``L`` by ``estimate``,
+    ``keep_best`` as ``load_keep_best`` (see :class:`ModelConfig`).
     """
     rounds_keys = ("prices.", "price_gain")  # the state_dict entries of the rounds
-    changes = {"load_decay": decay, "load_estimate": estimate}
+    changes = {"load_decay": decay, "load_estimate": estimate, "load_keep_best": keep_best}
     if not rounds:  # the plain network: no estimate to speak of
-        changes = {"load_decay": 1.0, "load_estimate": "linear"}
+        changes = {"load_decay": 1.0, "load_estimate": "linear", "load_keep_best": False}
     fed = HaloNet(replace(model.config, load_rounds=rounds, load_price=price, **changes))
     own = {k: v for k, v in model.state_dict().items() if not k.startswith(rounds_keys)}
     missing, unexpected = fed.load_state_dict(own, strict=False)

@@ -1,0 +1,230 @@
+"""Load-feedback rounds on hard allocations (``own-set`` and ``hull`` estimates), compiled.
+
+Each round takes the hard allocation greedy decoding would return now (every task to its robot
+of highest price-adjusted score), estimates every robot's route length from it, and raises the
+price of the robots above the mean::
+
+    A_j   = argmax_{i in view(j)} (u_ji - b_i)
+    x_ri  = L_i / mean_i' L_i' - 1          L: own-set or hull, below
+    b_i  += a_r x_ri
+
+With ``keep_best`` the prices stop at the round whose allocation has the shortest estimated
+longest route (the rounds after it get ``x = 0``): prices of a discrete allocation never settle
+exactly, and the last round is seldom the best one. No router is called.
+
+Why numba rather than torch: the rounds are sequential (each argmax depends on the prices
+before it) and their tensors are tiny, so in torch each round was some fifty operations of
+fixed dispatch cost, about 1 ms per round at 100 tasks. No gradient flows through the estimate
+(it is a function of an argmax), so computing it outside autograd loses nothing: the kernel
+returns the ``x_r`` and the network subtracts ``sum_r a_r x_r`` with its learnable gains ``a_r``
+in torch.
+
+The ``own-set`` estimate::
+
+    L_i   = sum_{A_j = i} s_ji + 2 w max_{A_j = i} d_ji       w = OWN_SET_FARTHEST
+
+``s_ji`` is the mean distance of task ``j`` to its two nearest tasks of the same robot (among
+its ``k`` nearest; a missing one counts the ``k``-th distance), ``d_ji`` its distance from
+robot ``i``: out to the farthest task and back, plus the spacing of the tasks in between.
+
+The ``hull`` estimate takes a robot's route out from its position, through its tasks and back
+to its depot from the convex hull of those points, area ``A_i`` and perimeter ``P_i``, and its
+``c_i`` tasks::
+
+    L_i = P_i + HULL_AREA_WEIGHT sqrt(c_i A_i)
+
+The perimeter is what a route around few tasks costs (exact for one or two tasks), and
+``sqrt(c A)`` the Beardwood-Halton-Hammersley growth of a tour through many tasks spread over
+an area. On routed allocations of generated instances it predicts a robot's length relative
+to its fleet's mean far better than the other estimates (``benchmarks/fit_hull_estimate.py``).
+
+The hull is hand-written (Andrew's monotone chain) because it runs dozens of times per forward
+on a handful of points per robot inside compiled code, where scipy's Qhull cannot be called.
+
+All three live in one module because numba's cache keys a compiled function on its own file
+only: a kernel calling an estimate from another file would keep a stale copy of it after an edit.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+# ---- the own-set estimate
+
+OWN_SET_K = 16  # neighbours searched for a task's nearest tasks of the same robot
+OWN_SET_FARTHEST = 0.73  # weight of "out to the farthest task and back" in the estimate, the
+# least-squares weight of a fit of routed lengths of greedy allocations (generated instances,
+# seeds 70000+); there the estimate predicts a robot's relative route length with correlation
+# 0.79, against 0.45 for the sweep's linear estimate (benchmarks/load_estimate_study.py)
+
+
+@nb.njit(cache=True)
+def own_set_spacing(assign, nbr, nbr_d, seen, out) -> None:
+    """Fill ``out`` (N,) with ``s_j A_j`` of one graph (0 for the tasks not ``seen``).
+
+    ``assign`` (N,) int robots; ``nbr`` (N, k) int and ``nbr_d`` (N, k) float: each task's
+    ``k`` nearest other tasks, nearest first, ``inf`` distance where there is none.
+    """
+    n, k = nbr.shape
+    for j in range(n):
+        out[j] = 0.0
+        if not seen[j]:
+            continue
+        found, total, farthest = 0, 0.0, 0.0
+        for t in range(k):
+            d = nbr_d[j, t]
+            if not np.isfinite(d):
+                break
+            farthest = d
+            if found < 2 and assign[nbr[j, t]] == assign[j]:
+                total += d
+                found += 1
+        out[j] = (total + (2 - found) * farthest) / 2
+
+
+@nb.njit(cache=True)
+def own_set_load(assign, nbr, nbr_d, dist, seen, load) -> None:
+    """Fill ``load`` (M,) with ``L_i`` of one graph under ``assign`` (N,); ``dist`` (N, M)."""
+    n = assign.shape[0]
+    spacing = np.empty(n)
+    own_set_spacing(assign, nbr, nbr_d, seen, spacing)
+    far = np.zeros(load.shape[0])
+    load[:] = 0.0
+    for j in range(n):
+        if seen[j]:
+            i = assign[j]
+            load[i] += spacing[j]
+            far[i] = max(far[i], dist[j, i])
+    load += 2 * OWN_SET_FARTHEST * far
+
+
+# ---- the hull estimate
+
+HULL_AREA_WEIGHT = 0.36  # least-squares weight of sqrt(c A) against the perimeter's 1, pooled
+# over eight generated cases (3-10 robots, 50-1000 tasks, three depot modes; seeds 70000+):
+# benchmarks/fit_hull_estimate.py, benchmarks/results/hull_fit.md
+
+
+@nb.njit(cache=True)
+def _turn(ox, oy, ax, ay, bx, by) -> float:
+    """``> 0`` when ``o -> a -> b`` turns left."""
+    return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+
+@nb.njit(cache=True)
+def hull_area_perimeter(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
+    """Area and perimeter of the convex hull of the points ``(xs, ys)``, both (c,).
+
+    Andrew's monotone chain. Fewer than three points in general position give area 0 and
+    twice the segment's length as perimeter (there and back).
+    """
+    c = xs.shape[0]
+    if c < 2:
+        return 0.0, 0.0
+    order = np.argsort(xs)
+    for t in range(1, c):  # equal x by y (integer coordinates tie often): insertion into runs
+        p, u = order[t], t - 1
+        while u >= 0 and xs[order[u]] == xs[p] and ys[order[u]] > ys[p]:
+            order[u + 1] = order[u]
+            u -= 1
+        order[u + 1] = p
+    hx, hy = np.empty(2 * c), np.empty(2 * c)
+    k = 0
+    for t in range(c):  # lower chain
+        p = order[t]
+        while k >= 2 and _turn(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], xs[p], ys[p]) <= 0:
+            k -= 1
+        hx[k], hy[k] = xs[p], ys[p]
+        k += 1
+    lower = k + 1
+    for t in range(c - 2, -1, -1):  # upper chain, back to the first point
+        p = order[t]
+        while k >= lower and _turn(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], xs[p], ys[p]) <= 0:
+            k -= 1
+        hx[k], hy[k] = xs[p], ys[p]
+        k += 1
+    area, perimeter = 0.0, 0.0
+    for t in range(k - 1):
+        area += hx[t] * hy[t + 1] - hx[t + 1] * hy[t]
+        perimeter += np.sqrt((hx[t + 1] - hx[t]) ** 2 + (hy[t + 1] - hy[t]) ** 2)
+    return abs(area) / 2, perimeter
+
+
+@nb.njit(cache=True)
+def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
+    """Fill ``load`` (M,) with ``L_i`` of one graph under ``assign`` (N,) int robots.
+
+    ``task_xy`` (N, 2); ``robot_xy`` / ``depot_xy`` (M, 2); only the tasks ``seen`` (N,) count.
+    """
+    n, m = assign.shape[0], load.shape[0]
+    count = np.zeros(m, np.int64)
+    for j in range(n):
+        if seen[j]:
+            count[assign[j]] += 1
+    for i in range(m):
+        xs, ys = np.empty(count[i] + 2), np.empty(count[i] + 2)
+        t = 0
+        for j in range(n):
+            if seen[j] and assign[j] == i:
+                xs[t], ys[t] = task_xy[j, 0], task_xy[j, 1]
+                t += 1
+        xs[t], ys[t] = robot_xy[i, 0], robot_xy[i, 1]
+        xs[t + 1], ys[t + 1] = depot_xy[i, 0], depot_xy[i, 1]
+        area, perimeter = hull_area_perimeter(xs, ys)
+        load[i] = perimeter + HULL_AREA_WEIGHT * np.sqrt(count[i] * area)
+
+
+# ---- the rounds
+
+HARD_ESTIMATES = ("own-set", "hull")  # codes 0, 1 of hard_rounds' ``estimate``
+
+
+@nb.njit(cache=True)
+def hard_rounds(
+    u, view, nbr, nbr_d, dist, task_xy, robot_xy, depot_xy, robot_mask, gains, estimate, keep_best
+) -> np.ndarray:
+    """The relative excess loads ``x`` (R, B, M) of ``R = len(gains)`` rounds (module docstring).
+
+    ``u`` (B, N, M) scores; ``view`` (B, N, M) bool; ``nbr`` / ``nbr_d`` (B, N, k) each task's
+    nearest tasks and distances (``own-set``); ``dist`` (B, N, M) task-robot distances;
+    ``task_xy`` (B, N, 2), ``robot_xy`` / ``depot_xy`` (B, M, 2) (``hull``); ``robot_mask``
+    (B, M) bool; ``gains`` (R,); ``estimate`` an index into :data:`HARD_ESTIMATES`. Padding
+    robots get ``x = 0``.
+    """
+    rounds = gains.shape[0]
+    b, n, m = u.shape
+    x = np.zeros((rounds, b, m))
+    assign = np.zeros(n, np.int64)
+    seen = np.zeros(n, np.bool_)
+    load = np.zeros(m)
+    for g in range(b):
+        price = np.zeros(m)
+        m_real = max(1, robot_mask[g].sum())
+        best, best_round = np.inf, 0
+        for r in range(rounds + 1):  # the last pass only scores the final prices
+            for j in range(n):
+                top, seen[j] = -np.inf, False
+                for i in range(m):
+                    if view[g, j, i] and u[g, j, i] - price[i] > top:
+                        top, assign[j], seen[j] = u[g, j, i] - price[i], i, True
+            if estimate == 0:
+                own_set_load(assign, nbr[g], nbr_d[g], dist[g], seen, load)
+            else:
+                hull_load(assign, task_xy[g], robot_xy[g], depot_xy[g], seen, load)
+            longest = 0.0
+            for i in range(m):
+                if robot_mask[g, i]:
+                    longest = max(longest, load[i])
+            if longest < best:
+                best, best_round = longest, r
+            if r == rounds:
+                break
+            mean = max((load * robot_mask[g]).sum() / m_real, 1e-9)
+            for i in range(m):
+                if robot_mask[g, i]:
+                    x[r, g, i] = load[i] / mean - 1
+                    price[i] += gains[r] * x[r, g, i]
+        if keep_best:
+            x[best_round:, g] = 0.0
+    return x
