@@ -335,7 +335,10 @@ def test_traced_network_matches_the_eager_one():
     from halo_vrp.graph import build_graph
     from halo_vrp.online.halo import TRACED_MIN_TASKS, _shipped_model, _traced_model
 
-    for name in ("online", "default"):
+    # the default network's load-feedback rounds run in numba: it is not traced (runs eagerly)
+    assert _shipped_model("default").config.load_estimate == "hull"
+    assert _traced_model("default") is None
+    for name in ("online",):
         model, traced = _shipped_model(name), _traced_model(name)
         assert traced is not None
         rng = np.random.default_rng(5)

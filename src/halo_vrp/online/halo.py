@@ -107,12 +107,17 @@ def _traced_model(name: str):
     the forward branches on the task count in Python (no task; fewer than the two nearest
     neighbours of the spacing estimate): it is used from :data:`TRACED_MIN_TASKS` tasks on.
     It is checked against the eager model on shapes unlike the traced one, and not used on
-    any difference or if tracing fails (some custom checkpoint, or a network with ``own-set``
-    load feedback, which runs in numba outside the trace); results are bit-identical.
+    any difference or if tracing fails (some custom checkpoint); a network with ``hull`` or
+    ``own-set`` load feedback (the shipped ``default``), whose rounds run in numba outside any
+    trace, is not traced. Results are bit-identical.
     """
     from halo_vrp.graph import GraphBatch, build_graph
 
+    from halo_vrp.load_rounds import HARD_ESTIMATES
+
     model = _shipped_model(name)
+    if model.config.load_rounds and model.config.load_estimate in HARD_ESTIMATES:
+        return None  # its rounds run in numba, which a trace would freeze into constants
     names = [f.name for f in fields(GraphBatch)]
 
     class _Forward(torch.nn.Module):
