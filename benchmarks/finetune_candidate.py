@@ -11,8 +11,9 @@ first step (``ramp_steps=1``): half the instances give every robot its own unifo
 other half have one depot, ``--single-random`` of them uniform in the square and the rest at the
 centre; every step draws its fleet size from ``--robots``. The candidate is OUT/best.pt (best
 mean greedy makespan on the two fixed validation sets, centre and per-robot depots, m=10).
-``--load-rounds R --load-price A [--load-decay q --load-estimate E --load-keep-best]`` adds R load-feedback rounds
-(:class:`halo_vrp.model.ModelConfig`) to the network, round r starting as the price
+``--load-rounds R --load-price A [--load-decay q --load-estimate E --load-keep-best]`` adds R
+load-feedback rounds (:class:`halo_vrp.model.ModelConfig`) to the network, round r starting as
+the price
 ``A q^r (L_i / mean L - 1)`` (``A = 0``: step 0 is the initial network exactly).
 """
 

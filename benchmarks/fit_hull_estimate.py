@@ -3,18 +3,21 @@
     python benchmarks/fit_hull_estimate.py [OUT.md]
 
 The load-feedback rounds need each robot's route length relative to its fleet's mean, from a
-hard allocation and without a router. This routes allocations the rounds would visit and fits
+hard allocation and without a router. This routes allocations the rounds would visit and, with
+``A_i``, ``P_i`` the area and perimeter of the convex hull of robot ``i``'s ``c_i`` tasks and its
+depot, fits the one weight ``w`` of two forms,
 
-    L_i = P_i + w sqrt(c_i A_i)
+    additive:   L_i = P_i + w sqrt(c_i A_i)
+    shipped:    L_i = sqrt(P_i^2 + w c_i A_i)      (w = HULL_BHH^2 = 0.7124^2 = 0.5075)
 
-(``A_i``, ``P_i`` area and perimeter of the convex hull of robot ``i``'s ``c_i`` tasks and its
-depot) by least squares on lengths divided by the instance's mean routed length, pooled over
-all cases; :data:`halo_vrp.load_rounds.HULL_AREA_WEIGHT` is the rounded ``w``. Allocations: the
-shipped trained network without rounds, prices moved by the *routed* lengths (40 rounds, gains
-4 x 0.92^r; snapshots at rounds 0, 3, 10, 20, 40), so the sample does not depend on the
+minimising the mean over cases of the squared error of the relative length ``L_i / mean L - 1``
+(so that the many-robot cases do not outweigh the others). The shipped form takes the
+Beardwood-Halton-Hammersley constant itself; the fit says how close the data put it. Allocations:
+the shipped trained network without rounds, prices moved by the *routed* lengths (40 rounds,
+gains 4 x 0.92^r; snapshots at rounds 0, 3, 10, 20, 40), so the sample does not depend on the
 estimate being fitted. Seeds 70000+ (the dev instances are 50000+, the benchmarks none of these).
-For each case: the standard deviation of (routed - estimated) relative length, and the
-correlation of the two, for the ``own-set`` estimate, the perimeter alone and the fit.
+For each case: the standard deviation of (routed - estimated) relative length and the
+correlation of the two, for ``own-set``, the perimeter alone, both fits and the shipped weight.
 """
 
 import os
@@ -26,10 +29,11 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+from scipy.optimize import minimize_scalar  # noqa: E402
 
 from halo_vrp import generate  # noqa: E402
 from halo_vrp.load_rounds import (  # noqa: E402
-    HULL_AREA_WEIGHT,
+    HULL_BHH,
     OWN_SET_K,
     hull_area_perimeter,
     own_set_load,
@@ -47,7 +51,11 @@ CASES = {
     "c100": (100, 10, "centre", 32),
     "pr100": (100, 10, "per-robot", 32),
     "u200m10": (200, 10, "uniform", 16),
+    "u500": (500, 10, "uniform", 6),
     "c1000": (1000, 10, "centre", 4),
+    "u1000": (1000, 10, "uniform", 6),
+    "pr1000": (1000, 10, "per-robot", 4),
+    "c1000m50": (1000, 50, "centre", 3),
 }
 SNAPSHOTS = (0, 3, 10, 20, 40)
 
@@ -100,20 +108,33 @@ def main() -> None:
     router = NumbaRouter()
     net = with_load_feedback(load_default_model(), 0, 0.0)
     data = {key: sample(key, router, net) for key in CASES}
-    x = np.concatenate([f[:, :2] / v.mean() for rows in data.values() for v, f in rows])
-    y = np.concatenate([v / v.mean() for rows in data.values() for v, f in rows])
-    w, *_ = np.linalg.lstsq(x, y, rcond=None)
-    fit = w[1] / w[0]
+
+    def error(est, rows) -> tuple[float, float]:
+        real = np.concatenate([relative(v) for v, f in rows])
+        guess = np.concatenate([relative(est(f)) for v, f in rows])
+        return (real - guess).std(), np.corrcoef(real, guess)[0, 1]
+
+    forms = {
+        "additive": lambda w: lambda f: f[:, 0] + w * f[:, 1],
+        "shipped": lambda w: lambda f: np.sqrt(f[:, 0] ** 2 + w * f[:, 1] ** 2),
+    }
+    fits = {}
+    for name, form in forms.items():
+
+        def cost(w, form=form):
+            return np.mean([error(form(w), r)[0] ** 2 for r in data.values()])
+
+        fits[name] = minimize_scalar(cost, bounds=(0.01, 5.0), method="bounded").x
     estimates = {
         "own-set": lambda f: f[:, 2],
-        "perimeter": lambda f: f[:, 0],
-        f"P + {fit:.3f} sqrt(cA) (fit)": lambda f: f[:, 0] + fit * f[:, 1],
-        f"P + {HULL_AREA_WEIGHT} sqrt(cA) (shipped)": (
-            lambda f: f[:, 0] + HULL_AREA_WEIGHT * f[:, 1]
-        ),
+        "perimeter P": lambda f: f[:, 0],
+        f"P + {fits['additive']:.3f} sqrt(cA) (additive, fit)": forms["additive"](fits["additive"]),
+        f"sqrt(P^2 + {fits['shipped']:.3f} cA) (fit)": forms["shipped"](fits["shipped"]),
+        f"sqrt(P^2 + {HULL_BHH}^2 cA) (shipped)": forms["shipped"](HULL_BHH**2),
     }
     lines = [
-        f"Pooled least squares: L = {w[0]:.4f} P + {w[1]:.4f} sqrt(cA), ratio {fit:.4f}.",
+        f"Fits: additive w = {fits['additive']:.4f}; sqrt(P^2 + w cA) w = {fits['shipped']:.4f}"
+        f" = {np.sqrt(fits['shipped']):.4f}^2 (shipped: the BHH constant {HULL_BHH}^2).",
         "",
         "Error std of the relative length (routed - estimated) / correlation, per case:",
         "",
@@ -121,11 +142,7 @@ def main() -> None:
         "|---" * (len(CASES) + 1) + "|",
     ]
     for name, est in estimates.items():
-        cells = []
-        for rows in data.values():
-            real = np.concatenate([relative(v) for v, f in rows])
-            guess = np.concatenate([relative(est(f)) for v, f in rows])
-            cells.append(f"{(real - guess).std():.4f} / {np.corrcoef(real, guess)[0, 1]:.2f}")
+        cells = [f"{e:.4f} / {c:.2f}" for e, c in (error(est, r) for r in data.values())]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     print("\n".join(lines))
     if out:

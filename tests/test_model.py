@@ -339,7 +339,7 @@ def test_hull_area_and_perimeter():
 def test_hull_load_by_hand():
     import numpy as np
 
-    from halo_vrp.load_rounds import HULL_AREA_WEIGHT, hull_load
+    from halo_vrp.load_rounds import HULL_BHH, hull_load
 
     tasks = np.array([[1.0, 0], [1, 1], [0, 1], [3, 0], [9, 9]])
     robots = np.array([[0.0, 0], [2, 0]])
@@ -351,7 +351,7 @@ def test_hull_load_by_hand():
     # robot 0: the unit square (area 1, perimeter 4) with 3 tasks; robot 1: from (2, 0) through
     # (3, 0) to its depot at (4, 0), a segment whose hull perimeter is 2 there and 2 back (the
     # estimate is of a closed route; offline, where robots start at their depots, it is one)
-    assert load.tolist() == pytest.approx([4 + HULL_AREA_WEIGHT * np.sqrt(3), 4.0])
+    assert load.tolist() == pytest.approx([np.sqrt(4**2 + HULL_BHH**2 * 3 * 1), 4.0])
 
 
 def test_hull_rounds_keep_the_best_estimated_allocation():

@@ -31,12 +31,14 @@ The ``hull`` estimate takes a robot's route out from its position, through its t
 to its depot from the convex hull of those points, area ``A_i`` and perimeter ``P_i``, and its
 ``c_i`` tasks::
 
-    L_i = P_i + HULL_AREA_WEIGHT sqrt(c_i A_i)
+    L_i = sqrt(P_i^2 + (HULL_BHH sqrt(c_i A_i))^2)
 
 The perimeter is what a route around few tasks costs (exact for one or two tasks), and
-``sqrt(c A)`` the Beardwood-Halton-Hammersley growth of a tour through many tasks spread over
-an area. On routed allocations of generated instances it predicts a robot's length relative
-to its fleet's mean far better than the other estimates (``benchmarks/fit_hull_estimate.py``).
+``HULL_BHH sqrt(c A)`` what a tour through many tasks spread over an area costs (Beardwood,
+Halton and Hammersley); the root of the sum of squares passes from one to the other. On routed
+allocations of generated instances it predicts a robot's length relative to its fleet's mean
+far better than the other estimates, from 5 to 100 tasks per robot
+(``benchmarks/fit_hull_estimate.py``).
 
 The hull is hand-written (Andrew's monotone chain) because it runs dozens of times per forward
 on a handful of points per robot inside compiled code, where scipy's Qhull cannot be called.
@@ -101,8 +103,9 @@ def own_set_load(assign, nbr, nbr_d, dist, seen, load) -> None:
 
 # ---- the hull estimate
 
-HULL_AREA_WEIGHT = 0.36  # least-squares weight of sqrt(c A) against the perimeter's 1, pooled
-# over eight generated cases (3-10 robots, 50-1000 tasks, three depot modes; seeds 70000+):
+HULL_BHH = 0.7124  # the Beardwood-Halton-Hammersley constant of uniform Euclidean tours; a
+# one-parameter fit of HULL_BHH^2 to routed allocations (twelve generated cases, 3-50 robots,
+# 50-1000 tasks, three depot modes; seeds 70000+) gives 0.510 = 0.714^2:
 # benchmarks/fit_hull_estimate.py, benchmarks/results/hull_fit.md
 
 
@@ -172,7 +175,7 @@ def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
         xs[t], ys[t] = robot_xy[i, 0], robot_xy[i, 1]
         xs[t + 1], ys[t + 1] = depot_xy[i, 0], depot_xy[i, 1]
         area, perimeter = hull_area_perimeter(xs, ys)
-        load[i] = perimeter + HULL_AREA_WEIGHT * np.sqrt(count[i] * area)
+        load[i] = np.sqrt(perimeter**2 + HULL_BHH**2 * count[i] * area)
 
 
 # ---- the rounds

@@ -129,11 +129,11 @@ class ModelConfig:
           s_ji + 0.73 x 2 max_{A_j = i} d_ji``, with ``s_ji`` the mean distance of ``j`` to its
           two nearest tasks *of the same robot* (among its 16 nearest; a missing one counts the
           16th distance; :mod:`halo_vrp.load_rounds`);
-        - ``hull``: on the hard allocation, ``L_i = P_i + 0.36 sqrt(c_i A_i)`` with ``A_i``,
-          ``P_i`` the area and perimeter of the convex hull of robot ``i``'s ``c_i`` tasks, its
-          position and its depot (:mod:`halo_vrp.load_rounds`). On routed allocations of generated
-          instances it predicts a robot's route length relative to the fleet's mean with an
-          error of 2-4 % (``benchmarks/fit_hull_estimate.py``).
+        - ``hull``: on the hard allocation, ``L_i = sqrt(P_i^2 + 0.7124^2 c_i A_i)`` with
+          ``A_i``, ``P_i`` the area and perimeter of the convex hull of robot ``i``'s ``c_i``
+          tasks, its position and its depot (:mod:`halo_vrp.load_rounds`). On routed allocations
+          of generated instances it predicts a robot's route length relative to the fleet's
+          mean with an error of 1.3-3 % in most cases (``benchmarks/fit_hull_estimate.py``).
 
         No gradient flows through the hard estimates, so their rounds have no MLP (``u_ji -=
         a_r x_i0``, the gains are their only parameters) and run compiled

@@ -112,7 +112,6 @@ def _traced_model(name: str):
     trace, is not traced. Results are bit-identical.
     """
     from halo_vrp.graph import GraphBatch, build_graph
-
     from halo_vrp.load_rounds import HARD_ESTIMATES
 
     model = _shipped_model(name)
