@@ -23,8 +23,6 @@ def _error_line(capsys) -> str:
         (["solve", "{data}/bad_depot.vrp"], "unknown depot id"),
         (["solve", "{data}/malformed.tsp", "--robots", "2"], "non-numeric"),
         (["solve", "{data}/square.tsp"], "VEHICLES"),
-        (["solve", "--balance", "4", "--samples", "8"], "balanced"),
-        (["solve", "--balance", "-1"], "non-negative"),
     ],
 )
 def test_bad_input_gives_one_error_line(tmp_path, data_dir, capsys, args, message):
@@ -113,11 +111,14 @@ def test_default_solve_uses_shipped_model(tmp_path):
     assert (tmp_path / "default_n100_m10.png").exists()
 
 
-def test_balanced_solve_visits_every_task_once(tmp_path):
-    assert main(["solve", "--balance", "3", "--output-dir", str(tmp_path)]) == 0
+def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
+    assert main(["solve", "--load-rounds", "0", "--output-dir", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "default_n100_m10.json").read_text())
-    assert data["method"] == "halo-balance"
+    assert data["method"] == "halo-greedy"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
+    with pytest.raises(SystemExit) as exc:
+        main(["solve", "--load-rounds", "-1", "--output-dir", str(tmp_path)])
+    assert exc.value.code != 0 and "must be >= 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("policy", ["halo", "oracle"])

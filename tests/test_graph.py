@@ -1,5 +1,3 @@
-import math
-
 import pytest
 import torch
 
@@ -10,15 +8,6 @@ from halo_vrp.graph import build_graph
 # robot 0 (0,0) -> tasks 1, 2, 4; robot 1 (3,0) -> tasks 2, 1, 5; robots 3 apart.
 ROBOTS = torch.tensor([[[0.0, 0.0], [3.0, 0.0]]])
 TASKS = torch.tensor([[[1.0, 0.0], [2.0, 0.0], [0.0, 4.0]]])
-
-
-def test_radii_edges():
-    g = build_graph(ROBOTS, ROBOTS, TASKS, tau=2.0, r=2.5, k=1)
-    assert not g.robot_robot.any()
-    assert g.task_robot[0].tolist() == [[True, True, False], [True, True, False]]
-    g = build_graph(ROBOTS, ROBOTS, TASKS, tau=4.0, r=4.5, k=1)
-    assert g.robot_robot[0].tolist() == [[False, True], [True, False]]
-    assert g.task_robot[0].tolist() == [[True, True, True], [True, True, False]]
 
 
 def test_knn_edges():
@@ -34,22 +23,16 @@ def test_rho():
     # Offline: robot 0 is nearest for tasks 0 and 2, robot 1 for task 1.
     g = build_graph(ROBOTS, ROBOTS, TASKS)
     assert g.rho[0].tolist() == pytest.approx([2 / 3, 1 / 3])
-    # Within view of each other, each sees tasks 0, 1 and is nearest for one.
-    g = build_graph(ROBOTS, ROBOTS, TASKS, tau=4.0, r=2.5)
-    assert g.rho[0].tolist() == pytest.approx([0.5, 0.5])
-    # Alone, each robot is the nearest robot it knows of for every task it sees.
-    g = build_graph(ROBOTS, ROBOTS, TASKS, tau=2.0, r=2.5)
-    assert g.rho[0].tolist() == pytest.approx([1.0, 1.0])
     # Robots at one depot share every task.
     same = torch.zeros(1, 4, 2)
     g = build_graph(same, same, TASKS)
     assert g.rho[0].tolist() == pytest.approx([0.25] * 4)
 
 
-def test_offline_is_complete_and_normalised():
+def test_complete_and_normalised():
     torch.manual_seed(0)
     robots, tasks = torch.rand(2, 5, 2) * 7 + 3, torch.rand(2, 30, 2) * 7 + 3
-    g = build_graph(robots, robots, tasks, tau=math.inf, r=math.inf)
+    g = build_graph(robots, robots, tasks)
     assert g.robot_robot.sum().item() == 2 * 5 * 4
     assert g.task_robot.all()
     pts = torch.cat([g.robot_xy, g.task_xy], 1)

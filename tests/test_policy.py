@@ -4,8 +4,18 @@ import torch
 
 from halo_vrp import generate
 from halo_vrp.errors import HaloError
-from halo_vrp.model import HaloNet, ModelConfig
-from halo_vrp.policy import allocate, greedy_lengths
+from halo_vrp.graph import build_graph
+from halo_vrp.load_rounds import hull_load
+from halo_vrp.model import HaloNet, ModelConfig, masked_log_softmax
+from halo_vrp.policy import (
+    LOAD_DECAY,
+    LOAD_PRICE,
+    allocate,
+    greedy_lengths,
+    load_feedback,
+    load_gains,
+    log_probs,
+)
 from halo_vrp.routing.numba_router import NumbaRouter
 
 ROUTER = NumbaRouter(kicks=0)
@@ -27,10 +37,11 @@ def test_valid_solution(decode, depot):
     assert sol.runtime_s > 0
     # the makespan recomputed from the routes equals the batched routing of the greedy lengths
     if decode == "greedy":
+        plain = allocate(_net(), inst, router=ROUTER, load_rounds=0)
         lengths = greedy_lengths(
             _net(), inst.tasks[None], inst.robot_starts[None], inst.robot_depots[None], ROUTER
         )
-        assert sol.makespan() == pytest.approx(lengths.max())
+        assert plain.makespan() == pytest.approx(lengths.max())
 
 
 def test_best_of_k_not_worse_than_greedy():
@@ -64,84 +75,56 @@ def test_bad_decode():
         allocate(_net(), generate(5, 2), decode="beam")
 
 
-@pytest.mark.parametrize("depot", ["centre", "per-robot"])
-def test_balanced_valid_deterministic_and_not_worse_than_greedy(depot):
-    inst = generate(60, 5, seed=5, depot=depot)
+def _graph(seed=11, b=4, m=5, n=60):
+    gen = torch.Generator().manual_seed(seed)
+    depot = torch.full((b, m, 2), 0.3)
+    return build_graph(depot, depot, torch.rand(b, n, 2, generator=gen))
+
+
+def _estimated_longest(g, logp):
+    """The hull estimate of the longest route of the argmax allocation of each graph, (B,)."""
+    assign = logp.argmax(-1).numpy()
+    out = []
+    for b in range(len(assign)):
+        load = np.empty(g.robot_xy.shape[1])
+        xy = (t[b].double().numpy() for t in (g.task_xy, g.robot_xy, g.depot_xy))
+        hull_load(assign[b], *xy, np.ones(assign.shape[1], bool), load)
+        out.append(load.max())
+    return np.array(out)
+
+
+def test_load_feedback_keeps_the_best_estimated_allocation():
+    net, g = _net(), _graph()
+    with torch.inference_mode():
+        u = net.scores(g)
+        plain = masked_log_softmax(u, g)
+        fed = {r: masked_log_softmax(load_feedback(g, u, r), g) for r in (1, 5, 20)}
+    assert torch.equal(plain, net(g))
+    # round 0 (the network alone) and every shorter schedule are among the allocations the best
+    # is chosen from
+    for r in (1, 5):
+        assert np.all(_estimated_longest(g, fed[20]) <= _estimated_longest(g, fed[r]) + 1e-9)
+    assert np.all(_estimated_longest(g, fed[20]) <= _estimated_longest(g, plain) + 1e-9)
+    assert _estimated_longest(g, fed[20]).mean() < _estimated_longest(g, plain).mean()
+    # prices shift whole robot columns: log P stays a distribution over the robots
+    assert torch.allclose(fed[20].exp().sum(-1), torch.ones(4, 60), atol=1e-5)
+
+
+def test_load_gains_decay():
+    gains = load_gains(60)
+    assert gains.shape == (60,) and gains[0] == LOAD_PRICE
+    assert torch.allclose(gains[1:] / gains[:-1], torch.full((59,), LOAD_DECAY))
+
+
+def test_log_probs_options():
+    inst = generate(30, 4, seed=6)
+    args = (inst.tasks[None], inst.robot_starts[None], inst.robot_depots[None])
     net = _net()
-    greedy = allocate(net, inst, router=ROUTER)
-    a = allocate(net, inst, decode="balance", rounds=4, turns=3, router=ROUTER)
-    b = allocate(net, inst, decode="balance", rounds=4, turns=3, router=ROUTER)
-    a.validate()
-    assert a.method == "halo-balance"
-    # turn 0, round 0 is the greedy allocation, and the best allocation tried is kept
-    assert a.makespan() <= greedy.makespan() + 1e-12
-    assert all(np.array_equal(x, y) for x, y in zip(a.routes, b.routes, strict=True))
-
-
-def _skewed(n, m, seed, robot, bias):
-    """``log P`` (1, n, m) where most tasks prefer ``robot``, and a router whose route length is
-    the robot's task count (assign (T, n) -> lengths (T, m))."""
-    scores = np.random.default_rng(seed).normal(size=(1, n, m))
-    scores[..., robot] += bias
-    logp = scores - np.log(np.exp(scores).sum(-1, keepdims=True))
-
-    def counts(assign):
-        return np.stack([np.bincount(a, minlength=m) for a in assign]).astype(float)
-
-    return logp, counts
-
-
-def test_balanced_prices_move_tasks_off_the_long_route():
-    from halo_vrp.policy import balanced_assignments
-
-    n, m = 30, 3
-    logp, counts = _skewed(n, m, seed=0, robot=0, bias=2.0)
-    tried, lengths = balanced_assignments(logp, counts, rounds=8, step=1.0, decay=0.9, fine=0)
-    assert tried.shape == (8, n) and lengths.shape == (8, m)
-    np.testing.assert_array_equal(tried[0], logp[0].argmax(-1))  # round 0: the plain argmax
-    assert lengths[0, 0] > 2 * n / 3
-    assert lengths[-1].max() <= n / 3 + 1  # the prices even the counts out
-    np.testing.assert_array_equal(lengths, counts(tried))
-
-
-def test_fine_rounds_move_the_least_held_tasks_of_the_longest_route():
-    from halo_vrp.policy import balanced_assignments
-
-    n, m = 40, 4
-    logp, counts = _skewed(n, m, seed=1, robot=2, bias=1.5)
-    tried, lengths = balanced_assignments(logp, counts, rounds=1, fine=1)
-    assert tried.shape == (2, n)
-    first, second = tried
-    own = np.flatnonzero(first == 2)
-    assert lengths[0].argmax() == 2
-    held = logp[0, own, 2] - np.delete(logp[0, own], 2, axis=1).max(axis=1)
-    excess = (lengths[0, 2] - lengths[0].mean()) / lengths[0, 2]
-    q = max(1, round(0.5 * len(own) * excess))
-    moved = np.flatnonzero(first != second)
-    # exactly the q least-held tasks leave robot 2, each to its next-best robot, nothing else
-    np.testing.assert_array_equal(np.sort(moved), np.sort(own[np.argsort(held)[:q]]))
-    alt = logp[0, moved].copy()
-    alt[:, 2] = -np.inf
-    np.testing.assert_array_equal(second[moved], alt.argmax(-1))
-    assert lengths[1, 2] == lengths[0, 2] - q
-
-
-def test_balanced_bad_arguments():
-    from halo_vrp.solve import SolveOptions
-
-    with pytest.raises(HaloError):
-        allocate(_net(), generate(5, 2), decode="balance", rounds=0)
-    with pytest.raises(HaloError):
-        allocate(_net(), generate(5, 2), decode="balance", fine=-1)
-    with pytest.raises(HaloError):
-        SolveOptions(balance=-1)
-    with pytest.raises(HaloError):
-        SolveOptions(balance=4, samples=8)
-
-
-def test_bench_balance_rows_use_the_default_rounds():
-    from halo_vrp.bench.offline import ROWS
-    from halo_vrp.policy import BALANCE_ROUNDS
-
-    assert ROWS["halo-balance"].balance == BALANCE_ROUNDS
-    assert ROWS["halo-balance+polish"].balance == BALANCE_ROUNDS
+    with torch.inference_mode():
+        plain = log_probs(net, *args, load_rounds=0)
+        assert torch.equal(plain, log_probs(net, *args, load_rounds=0, forward=net))
+        assert not torch.equal(log_probs(net, *args), log_probs(net, *args, load_rounds=0))
+    with pytest.raises(HaloError, match="non-negative"):
+        log_probs(net, *args, load_rounds=-1)
+    with pytest.raises(HaloError, match="forward"):
+        log_probs(net, *args, forward=net)

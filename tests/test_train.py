@@ -20,41 +20,13 @@ def test_baselines():
     cost = torch.tensor([[1.0, 3.0], [10.0, 12.0]])
     assert advantages(cost, "instance").tolist() == [[-1, 1], [-1, 1]]
     assert advantages(cost, "batch").tolist() == [[-5.5, -3.5], [3.5, 5.5]]
-    assert advantages(cost, "instance", normalise=True).std().item() == pytest.approx(1.0)
     logp = torch.zeros(2, 2, requires_grad=True)
     reinforce_loss(logp, cost, "instance").backward()
     assert logp.grad.tolist() == [[-0.25, 0.25], [-0.25, 0.25]]
     with pytest.raises(HaloError):
         advantages(cost[:, :1], "instance")
-    greedy = torch.tensor([2.0, 12.0])  # self-critical: samples better than greedy gain
-    assert advantages(cost, "greedy", greedy=greedy).tolist() == [[-1, 1], [-2, 0]]
-    with pytest.raises(HaloError, match="greedy makespan"):
-        advantages(cost, "greedy")
-
-
-def test_greedy_baseline_is_the_greedy_makespan(monkeypatch):
-    """train_step routes each instance's argmax allocation and hands its makespan on."""
-    import halo_vrp.train.trainer as trainer
-    from halo_vrp.policy import greedy_lengths
-
-    cfg = TrainConfig.quick(baseline="greedy", batch_size=3, samples=2)
-    model = trainer.HaloNet(cfg.model_config)
-    seen = {}
-
-    def spy(log_prob, cost, baseline, normalise, greedy):
-        seen.update(cost=cost, greedy=greedy, baseline=baseline)
-        return (log_prob * 0).sum()
-
-    monkeypatch.setattr(trainer, "reinforce_loss", spy)
-    router = trainer._router(cfg)
-    rng = np.random.default_rng([cfg.seed, 1])
-    batch = sample_batch(rng, 3, cfg.num_tasks, cfg.num_robots, cfg.schedule, 1)
-    with torch.no_grad():
-        expect = greedy_lengths(model, *batch, router=router).max(1)
-    opt = torch.optim.Adam(model.parameters())
-    trainer.train_step(model, opt, cfg, 1, router)
-    assert seen["baseline"] == "greedy" and seen["cost"].shape == (3, 2)
-    assert seen["greedy"].numpy() == pytest.approx(expect, rel=1e-6)
+    with pytest.raises(HaloError):
+        advantages(cost, "critic")
 
 
 def test_curriculum_schedule():
@@ -73,7 +45,7 @@ def test_curriculum_schedule():
 
 
 def test_quick_run_and_exact_resume(tmp_path):
-    cfg = TrainConfig.quick(model="default")
+    cfg = TrainConfig.quick("default")
     full = train(cfg, tmp_path / "full")
     killed = tmp_path / "killed"
     train(cfg, killed, stop_after=10)
@@ -88,7 +60,7 @@ def test_quick_run_and_exact_resume(tmp_path):
 
 
 def test_same_seed_same_curve(tmp_path):
-    cfg = TrainConfig.quick(model="paper", baseline="batch", steps=10)
+    cfg = TrainConfig.quick("paper", steps=10)
     train(cfg, tmp_path / "a")
     train(cfg, tmp_path / "b")
     assert _rows(tmp_path / "a" / "log.csv") == _rows(tmp_path / "b" / "log.csv")
@@ -103,11 +75,46 @@ def test_resume_checks(tmp_path):
         train(TrainConfig.quick(steps=10, lr=1e-2), tmp_path, resume=True)
 
 
-def test_cli_baselines_are_the_trainers():
-    from halo_vrp.cli import TRAIN_BASELINES
+def test_cli_baselines_and_recipes_are_the_trainers():
+    from halo_vrp.cli import TRAIN_BASELINES, TRAIN_RECIPES
+    from halo_vrp.train import RECIPES
     from halo_vrp.train.reinforce import BASELINES
 
     assert TRAIN_BASELINES == BASELINES
+    assert TRAIN_RECIPES == tuple(RECIPES)
+
+
+def test_recipes_are_the_shipped_training_runs():
+    default = TrainConfig.named("default")
+    assert (default.steps, default.robots_choices, default.single_random) == (28000, (5, 10), 0.5)
+    assert (default.lr, default.lr_final, default.baseline) == (1e-3, 0.1, "instance")
+    paper = TrainConfig.named("paper")
+    assert (paper.batch_size * paper.samples, paper.lr, paper.baseline) == (512, 1e-4, "batch")
+    assert TrainConfig.named("online").init == "online-base"
+    assert TrainConfig.named("default", steps=5).steps == 5
+    with pytest.raises(HaloError, match="recipe"):
+        TrainConfig.named("huge")
+
+
+def test_init_from_a_recipe_trains_it_first(tmp_path):
+    cfg = TrainConfig.quick("online", steps=5, val_every=5, ckpt_every=5)
+    first = TrainConfig.quick("online-base", steps=5, val_every=5, ckpt_every=5)
+    from dataclasses import replace
+
+    import halo_vrp.train.trainer as trainer
+
+    # the quick recipe starts from the quick base run, trained into OUT/online-base first
+    quick_recipes = {**trainer.RECIPES, "online-base": first}
+    old = trainer.RECIPES
+    trainer.RECIPES = quick_recipes
+    try:
+        train(replace(cfg, init="online-base"), tmp_path)
+    finally:
+        trainer.RECIPES = old
+    assert (tmp_path / "online-base" / "best.pt").is_file()
+    assert (tmp_path / "final.pt").is_file()
+    with pytest.raises(HaloError, match="not a 'default' network"):
+        train(TrainConfig.quick("default", init=str(tmp_path / "final.pt")), tmp_path / "x")
 
 
 def test_config_validation():
@@ -120,17 +127,6 @@ def test_config_validation():
     with pytest.raises(HaloError):
         TrainConfig(val_every=100, ckpt_every=150)
     assert TrainConfig(**{"steps": 5, "lr": 1e-3}).steps == 5
-
-
-def test_robot_credit_pushes_tasks_off_long_robots():
-    from halo_vrp.train.reinforce import robot_credit_loss
-
-    task_logp = torch.zeros(1, 1, 3, requires_grad=True)
-    assign = torch.tensor([[[0, 0, 1]]])
-    lengths = torch.tensor([[[3.0, 1.0]]])  # robot 0 is long
-    robot_credit_loss(task_logp, assign, lengths).backward()
-    g = task_logp.grad[0, 0]
-    assert g[0] > 0 and g[1] > 0 and g[2] < 0  # descent lowers log p of tasks on robot 0
 
 
 def test_curriculum_single_random_depots():
@@ -161,11 +157,6 @@ def test_curriculum_single_random_depots():
     # before the ramp ends the random depots spread like the multi-depot ones
     _, early, _ = sample_batch(np.random.default_rng(3), 4000, 5, 3, cur, 0)
     assert np.abs(early - 0.5).max() <= 0.005
-    # no curriculum: centre depots only, whatever single_random says
-    _, off, _ = sample_batch(
-        np.random.default_rng(3), 50, 5, 3, Curriculum(enabled=False, single_random=1.0), 9
-    )
-    assert (off == 0.5).all()
 
 
 def test_curriculum_fleet_sizes():
@@ -214,18 +205,6 @@ def test_quick_run_with_curriculum_options_resumes_exactly(tmp_path):
     assert _rows(tmp_path / "full" / "log.csv") == _rows(tmp_path / "killed" / "log.csv")
     saved = json.loads((tmp_path / "full" / "config.json").read_text())
     assert TrainConfig.from_dict(saved) == cfg
-
-
-def test_resume_checkpoint_from_before_the_curriculum_options(tmp_path):
-    cfg = TrainConfig.quick(steps=10)
-    train(cfg, tmp_path, stop_after=5)
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
-    for key in ("single_random", "robots_choices"):
-        del state["config"][key]  # as written before these fields existed
-    torch.save(state, tmp_path / "checkpoint.pt")
-    train(cfg, tmp_path, resume=True)
-    with pytest.raises(HaloError, match="robots_choices"):
-        train(TrainConfig.quick(steps=10, robots_choices=(3,)), tmp_path, resume=True)
 
 
 def test_local_views_shapes_and_geometry():

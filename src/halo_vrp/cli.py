@@ -10,12 +10,16 @@ import argparse
 import sys
 from pathlib import Path
 
-# the online policy names, oracle included, in the bench's column order (a light import)
-from halo_vrp.bench.online import POLICIES as SIM_POLICIES
 from halo_vrp.errors import HaloError
 
-# halo_vrp.train.reinforce.BASELINES, spelt out to keep torch out of `halo --help` (a test checks)
-TRAIN_BASELINES = ("instance", "batch", "greedy")
+# the online policy names, oracle included, in the bench's column order (a light import)
+from halo_vrp.online.registry import NAMES as SIM_POLICIES
+from halo_vrp.online.registry import describe as describe_policies
+
+# halo_vrp.train.RECIPES and halo_vrp.train.reinforce.BASELINES, spelt out to keep torch out of
+# `halo --help` (a test checks that they agree)
+TRAIN_RECIPES = ("default", "paper", "online-base", "online")
+TRAIN_BASELINES = ("instance", "batch")
 
 
 def default_benchmarks() -> Path:
@@ -33,6 +37,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 
@@ -71,7 +85,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             seed=args.seed,
             samples=args.samples,
             model=args.model,
-            balance=args.balance,
+            load_rounds=args.load_rounds,
         )
         io.write_json(out / f"{inst.name}.json", sol)
         if args.sol:
@@ -145,11 +159,12 @@ def _cmd_bench(args: argparse.Namespace) -> None:
 def _cmd_train(args: argparse.Namespace) -> None:
     from halo_vrp.train import TrainConfig, train
 
-    overrides = {"model": args.config, "seed": args.seed}
+    overrides = {"seed": args.seed}
     for key in ("steps", "batch_size", "samples", "threads", "baseline"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    config = TrainConfig.quick(**overrides) if args.quick else TrainConfig(**overrides)
+    make = TrainConfig.quick if args.quick else TrainConfig.named
+    config = make(args.config, **overrides)
     final = train(config, Path(args.output_dir), resume=args.resume, progress=True)
     print(f"weights: {final}")
 
@@ -246,7 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
     p.add_argument("--samples", type=_positive_int, default=1, help="halo: best of K samples")
     p.add_argument(
-        "--balance", type=int, default=0, metavar="R", help="halo: R rounds of balanced decoding"
+        "--load-rounds",
+        type=_nonneg_int,
+        metavar="R",
+        help="halo: rounds of load feedback before decoding (default 60; 0: the network alone)",
     )
     p.add_argument("--model", default="default", help="halo: default, paper, online or a .pt")
     p.add_argument("--seed", type=int, default=0)
@@ -266,7 +284,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_generate)
 
     p = sub.add_parser("train", help="train a HALO allocator (REINFORCE + depot curriculum)")
-    p.add_argument("--config", choices=("default", "paper"), default="default")
+    p.add_argument(
+        "--config",
+        choices=TRAIN_RECIPES,
+        default="default",
+        help="the recipe of the shipped weights of that name (its steps, schedule, fleets)",
+    )
     p.add_argument("--steps", type=_positive_int)
     p.add_argument("--batch-size", type=_positive_int, help="instances per step")
     p.add_argument("--samples", type=_positive_int, help="allocations sampled per instance")
@@ -274,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--baseline",
         choices=TRAIN_BASELINES,
-        help="REINFORCE baseline: instance (mean of the samples, default), batch, greedy",
+        help="REINFORCE baseline: instance (mean of the instance's samples) or batch",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="a seconds-long run (CI, smoke tests)")
@@ -282,13 +305,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output-dir", required=True)
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("simulate", help="one online, decentralised mission (SPEC section 4)")
+    p = sub.add_parser("simulate", help="one online, decentralised mission")
     p.add_argument("--robots", type=_positive_int, required=True)
     p.add_argument("--tasks", type=_positive_int, required=True)
     p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
     p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
     p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
-    p.add_argument("--policy", choices=SIM_POLICIES, default="halo")
+    p.add_argument("--policy", choices=SIM_POLICIES, default="halo", help=describe_policies())
     p.add_argument("--message-loss", type=_unit_float, default=0.0)
     p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
     p.add_argument("--seed", type=int, default=0)

@@ -1,9 +1,10 @@
-"""The heterogeneous robot-task graph of SPEC section 3, built for a batch at once.
+"""The heterogeneous robot-task graph of the HALO network, built for a batch at once.
 
-One builder serves every setting: offline it is called with infinite radii (complete robot and
-task-robot graphs), online each robot calls it on its local view. Graphs in a batch may hold
-different numbers of robots and tasks: they are padded, and ``robot_mask`` / ``task_mask`` say
-which rows are real.
+One builder serves every setting. Offline the graph holds the whole instance; online each
+robot builds it from its local view, the robots it hears and the tasks they know, so locality
+is in what goes into the graph, and inside it every robot sees every task and hears every other
+robot. Graphs in a batch may hold different numbers of robots and tasks: they are padded, and
+``robot_mask`` / ``task_mask`` say which rows are real.
 
 The graph is kept dense, as boolean adjacency masks of shapes ``(B, N, N)``, ``(B, M, M)`` and
 ``(B, M, N)``, rather than as PyG edge lists: with ``M <= 100`` robots and ``k``-nearest task
@@ -13,7 +14,6 @@ prototype measured the dense form 1.5-1.8x faster than the PyG ``HeteroData`` fo
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,10 +44,11 @@ class GraphBatch:
         ``(B, N, N)`` bool, ``task_task[b, j, u]``: task ``u`` is one of the ``k`` nearest tasks
         of task ``j`` (``u`` sends to ``j``).
     robot_robot
-        ``(B, M, M)`` bool, ``robot_robot[b, i, u]``: robots ``i != u`` are closer than ``tau``.
+        ``(B, M, M)`` bool, ``robot_robot[b, i, u]``: robots ``i != u`` exchange messages (every
+        pair of real robots).
     task_robot
-        ``(B, M, N)`` bool, ``task_robot[b, i, j]``: robot ``i`` sees task ``j`` (closer than
-        ``r``); task ``j`` can only be allocated to robots that see it.
+        ``(B, M, N)`` bool, ``task_robot[b, i, j]``: robot ``i`` sees task ``j`` (every real
+        pair); task ``j`` can only be allocated to robots that see it.
     offset, scale
         ``(B, 2)`` and ``(B,)``: ``normalised = (original - offset) / scale``.
     """
@@ -86,8 +87,6 @@ def build_graph(
     depots,
     tasks,
     *,
-    tau: float = math.inf,
-    r: float = math.inf,
     k: int = 8,
     robot_mask=None,
     task_mask=None,
@@ -100,10 +99,6 @@ def build_graph(
         ``(B, M, 2)``: robot locations and each robot's depot, in instance units.
     tasks
         ``(B, N, 2)``: the known tasks.
-    tau, r
-        Communication and observation radii in instance units: robots ``i != u`` are linked
-        when ``|l_i - l_u| < tau``; robot ``i`` sees task ``j`` when ``|l_i - t_j| < r``.
-        Offline both are infinite.
     k
         Each task receives edges from its ``min(k, n - 1)`` nearest other tasks.
     robot_mask, task_mask
@@ -113,13 +108,13 @@ def build_graph(
     -------
     GraphBatch
         Coordinates are translated and scaled so that each graph's real nodes fill the unit
-        square along their longer side; the radii are applied before normalising.
+        square along their longer side.
 
     Notes
     -----
-    ``rho_i = |{j in T_i : i in argmin_{u in V_i} |l_u - t_j|}| / |T_i|`` where ``T_i`` are the
-    tasks robot ``i`` sees and ``V_i`` is ``i`` with its robot neighbours; a task tied between
-    ``c`` robots counts ``1 / c`` to each. ``rho_i = 0`` when ``T_i`` is empty.
+    ``rho_i = |{j : i in argmin_u |l_u - t_j|}| / N``: the share of the tasks for which robot
+    ``i`` is the nearest robot; a task tied between ``c`` robots counts ``1 / c`` to each.
+    ``rho_i = 0`` without tasks.
     """
     robots = _as_tensor(robots, "robots")
     b, m, _ = robots.shape
@@ -130,8 +125,6 @@ def build_graph(
         raise HaloError(f"depots has {depots.shape[1]} robots, robots has {m}")
     if k < 0:
         raise HaloError(f"k must be non-negative, got {k}")
-    if not (tau > 0 and r > 0):
-        raise HaloError(f"radii must be positive, got tau={tau}, r={r}")
     rmask = (
         torch.ones(b, m, dtype=torch.bool)
         if robot_mask is None
@@ -158,13 +151,10 @@ def build_graph(
     def norm(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         return torch.where(mask[..., None], (x - offset[:, None]) / scale[:, None, None], 0.0)
 
-    # Radii in original units (distances computed before normalising).
-    d_rr = torch.cdist(robots, robots)  # (B, M, M)
-    d_rt = torch.cdist(robots, tasks)  # (B, M, N)
+    d_rt = torch.cdist(robots, tasks)  # (B, M, N), in original units
     eye = torch.eye(m, dtype=torch.bool)[None]
-    pair_r = rmask[:, :, None] & rmask[:, None, :]
-    robot_robot = pair_r & ~eye & (d_rr < tau)
-    task_robot = rmask[:, :, None] & tmask[:, None, :] & (d_rt < r)
+    robot_robot = rmask[:, :, None] & rmask[:, None, :] & ~eye
+    task_robot = rmask[:, :, None] & tmask[:, None, :]
 
     # Task-task k-nearest neighbours among the real tasks.
     task_task = torch.zeros(b, n, n, dtype=torch.bool)
@@ -176,11 +166,10 @@ def build_graph(
         val, idx = torch.topk(d_tt, kk, dim=2, largest=False)
         task_task.scatter_(2, idx, torch.isfinite(val))
 
-    # rho: for each robot i and each task j it sees, is i nearest among V_i = {i} + neighbours?
-    view = robot_robot | (eye & rmask[:, :, None])  # (B, M, M): u in V_i
-    d_view = torch.where(view[:, :, :, None], d_rt[:, None, :, :], torch.inf)  # (B, M, M, N)
-    best = d_view.amin(dim=2)  # (B, M, N)
-    ties = (d_view <= best[:, :, None] + _TIE).sum(dim=2).clamp(min=1)  # (B, M, N)
+    # rho: for each task, is robot i the nearest of the real robots?
+    d_real = torch.where(rmask[:, :, None], d_rt, torch.inf)  # (B, M, N)
+    best = d_real.amin(dim=1, keepdim=True)  # (B, 1, N)
+    ties = (d_real <= best + _TIE).sum(dim=1, keepdim=True).clamp(min=1)  # (B, 1, N)
     mine = (d_rt <= best + _TIE) & task_robot
     known = task_robot.sum(dim=2)
     rho = (mine.float() / ties).sum(dim=2) / known.clamp(min=1)

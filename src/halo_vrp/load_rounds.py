@@ -1,50 +1,34 @@
-"""Load-feedback rounds on hard allocations (``own-set`` and ``hull`` estimates), compiled.
+"""Load-feedback rounds on hard allocations, with the convex-hull route estimate, compiled.
 
 Each round takes the hard allocation greedy decoding would return now (every task to its robot
 of highest price-adjusted score), estimates every robot's route length from it, and raises the
 price of the robots above the mean::
 
     A_j   = argmax_{i in view(j)} (u_ji - b_i)
-    x_ri  = L_i / mean_i' L_i' - 1          L: own-set or hull, below
+    x_ri  = L_i / mean_i' L_i' - 1
     b_i  += a_r x_ri
 
 With ``keep_best`` the prices stop at the round whose allocation has the shortest estimated
 longest route (the rounds after it get ``x = 0``): prices of a discrete allocation never settle
 exactly, and the last round is seldom the best one. No router is called.
 
-Why numba rather than torch: the rounds are sequential (each argmax depends on the prices
-before it) and their tensors are tiny, so in torch each round was some fifty operations of
-fixed dispatch cost, about 1 ms per round at 100 tasks. No gradient flows through the estimate
-(it is a function of an argmax), so computing it outside autograd loses nothing: the kernel
-returns the ``x_r`` and the network subtracts ``sum_r a_r x_r`` with its learnable gains ``a_r``
-in torch.
-
-The ``own-set`` estimate::
-
-    L_i   = sum_{A_j = i} s_ji + 2 w max_{A_j = i} d_ji       w = OWN_SET_FARTHEST
-
-``s_ji`` is the mean distance of task ``j`` to its two nearest tasks of the same robot (among
-its ``k`` nearest; a missing one counts the ``k``-th distance), ``d_ji`` its distance from
-robot ``i``: out to the farthest task and back, plus the spacing of the tasks in between.
-
-The ``hull`` estimate takes a robot's route out from its position, through its tasks and back
-to its depot from the convex hull of those points, area ``A_i`` and perimeter ``P_i``, and its
-``c_i`` tasks::
+The estimate takes a robot's route out from its position, through its tasks and back to its
+depot from the convex hull of those points, area ``A_i`` and perimeter ``P_i``, and its ``c_i``
+tasks::
 
     L_i = sqrt(P_i^2 + (HULL_BHH sqrt(c_i A_i))^2)
 
 The perimeter is what a route around few tasks costs (exact for one or two tasks), and
 ``HULL_BHH sqrt(c A)`` what a tour through many tasks spread over an area costs (Beardwood,
-Halton and Hammersley); the root of the sum of squares passes from one to the other. On routed
-allocations of generated instances it predicts a robot's length relative to its fleet's mean
-far better than the other estimates, from 5 to 100 tasks per robot
-(``benchmarks/fit_hull_estimate.py``).
+Halton and Hammersley); the root of the sum of squares passes from one to the other.
 
-The hull is hand-written (Andrew's monotone chain) because it runs dozens of times per forward
-on a handful of points per robot inside compiled code, where scipy's Qhull cannot be called.
-
-All three live in one module because numba's cache keys a compiled function on its own file
-only: a kernel calling an estimate from another file would keep a stale copy of it after an edit.
+Why numba rather than torch: the rounds are sequential (each argmax depends on the prices
+before it) and their tensors are tiny, so in torch each round was some fifty operations of
+fixed dispatch cost, about 1 ms per round at 100 tasks. The hull is hand-written (Andrew's
+monotone chain) because it runs dozens of times per decode on a handful of points per robot
+inside compiled code, where scipy's Qhull cannot be called. The kernels share this file because
+numba's cache keys a compiled function on its own file only: a kernel calling one from another
+file would keep a stale copy of it after an edit.
 """
 
 from __future__ import annotations
@@ -52,61 +36,11 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-# ---- the own-set estimate
-
-OWN_SET_K = 16  # neighbours searched for a task's nearest tasks of the same robot
-OWN_SET_FARTHEST = 0.73  # weight of "out to the farthest task and back" in the estimate, the
-# least-squares weight of a fit of routed lengths of greedy allocations (generated instances,
-# seeds 70000+); there the estimate predicts a robot's relative route length with correlation
-# 0.79, against 0.45 for the sweep's linear estimate (benchmarks/load_estimate_study.py)
-
-
-@nb.njit(cache=True)
-def own_set_spacing(assign, nbr, nbr_d, seen, out) -> None:
-    """Fill ``out`` (N,) with ``s_j A_j`` of one graph (0 for the tasks not ``seen``).
-
-    ``assign`` (N,) int robots; ``nbr`` (N, k) int and ``nbr_d`` (N, k) float: each task's
-    ``k`` nearest other tasks, nearest first, ``inf`` distance where there is none.
-    """
-    n, k = nbr.shape
-    for j in range(n):
-        out[j] = 0.0
-        if not seen[j]:
-            continue
-        found, total, farthest = 0, 0.0, 0.0
-        for t in range(k):
-            d = nbr_d[j, t]
-            if not np.isfinite(d):
-                break
-            farthest = d
-            if found < 2 and assign[nbr[j, t]] == assign[j]:
-                total += d
-                found += 1
-        out[j] = (total + (2 - found) * farthest) / 2
-
-
-@nb.njit(cache=True)
-def own_set_load(assign, nbr, nbr_d, dist, seen, load) -> None:
-    """Fill ``load`` (M,) with ``L_i`` of one graph under ``assign`` (N,); ``dist`` (N, M)."""
-    n = assign.shape[0]
-    spacing = np.empty(n)
-    own_set_spacing(assign, nbr, nbr_d, seen, spacing)
-    far = np.zeros(load.shape[0])
-    load[:] = 0.0
-    for j in range(n):
-        if seen[j]:
-            i = assign[j]
-            load[i] += spacing[j]
-            far[i] = max(far[i], dist[j, i])
-    load += 2 * OWN_SET_FARTHEST * far
-
-
 # ---- the hull estimate
 
 HULL_BHH = 0.7124  # the Beardwood-Halton-Hammersley constant of uniform Euclidean tours; a
 # one-parameter fit of HULL_BHH^2 to routed allocations (twelve generated cases, 3-50 robots,
-# 50-1000 tasks, three depot modes; seeds 70000+) gives 0.510 = 0.714^2:
-# benchmarks/fit_hull_estimate.py, benchmarks/results/hull_fit.md
+# 50-1000 tasks, three depot modes) gives 0.510 = 0.714^2, so the constant is used as is
 
 
 @nb.njit(cache=True)
@@ -180,20 +114,14 @@ def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
 
 # ---- the rounds
 
-HARD_ESTIMATES = ("own-set", "hull")  # codes 0, 1 of hard_rounds' ``estimate``
-
 
 @nb.njit(cache=True)
-def hard_rounds(
-    u, view, nbr, nbr_d, dist, task_xy, robot_xy, depot_xy, robot_mask, gains, estimate, keep_best
-) -> np.ndarray:
+def hull_rounds(u, view, task_xy, robot_xy, depot_xy, robot_mask, gains, keep_best) -> np.ndarray:
     """The relative excess loads ``x`` (R, B, M) of ``R = len(gains)`` rounds (module docstring).
 
-    ``u`` (B, N, M) scores; ``view`` (B, N, M) bool; ``nbr`` / ``nbr_d`` (B, N, k) each task's
-    nearest tasks and distances (``own-set``); ``dist`` (B, N, M) task-robot distances;
-    ``task_xy`` (B, N, 2), ``robot_xy`` / ``depot_xy`` (B, M, 2) (``hull``); ``robot_mask``
-    (B, M) bool; ``gains`` (R,); ``estimate`` an index into :data:`HARD_ESTIMATES`. Padding
-    robots get ``x = 0``.
+    ``u`` (B, N, M) scores; ``view`` (B, N, M) bool; ``task_xy`` (B, N, 2), ``robot_xy`` /
+    ``depot_xy`` (B, M, 2); ``robot_mask`` (B, M) bool; ``gains`` (R,). Padding robots get
+    ``x = 0``.
     """
     rounds = gains.shape[0]
     b, n, m = u.shape
@@ -211,10 +139,7 @@ def hard_rounds(
                 for i in range(m):
                     if view[g, j, i] and u[g, j, i] - price[i] > top:
                         top, assign[j], seen[j] = u[g, j, i] - price[i], i, True
-            if estimate == 0:
-                own_set_load(assign, nbr[g], nbr_d[g], dist[g], seen, load)
-            else:
-                hull_load(assign, task_xy[g], robot_xy[g], depot_xy[g], seen, load)
+            hull_load(assign, task_xy[g], robot_xy[g], depot_xy[g], seen, load)
             longest = 0.0
             for i in range(m):
                 if robot_mask[g, i]:

@@ -1,54 +1,44 @@
-"""From the network's allocation to a :class:`~halo_vrp.Solution`: greedy, sampled or balanced.
+"""From the network's scores to a :class:`~halo_vrp.Solution`: the decoding steps.
 
-The allocation is decoded from ``log P`` (B, N, M) of :class:`~halo_vrp.model.HaloNet`, and
-every robot's share is routed by :func:`~halo_vrp.routing.base.route_allocation` (the numba
-router unless another is given). No polish here: the min-max polish of the baselines is a
-separate step, so the network's own contribution stays visible.
+The network (:class:`~halo_vrp.model.HaloNet`) gives compatibility scores ``u`` (B, N, M).
+Decoding turns them into an allocation and every robot's share is routed by
+:func:`~halo_vrp.routing.base.route_allocation` (the numba router unless another is given):
 
-Balanced decoding reads the network's scores as the cost of an assignment problem whose
-min-max side condition (equal route lengths) is relaxed with one price per robot: each round
-takes ``argmax_i (log P_ji + b_i)``, routes it, and lowers the price of the robots whose routes
-came out long (a subgradient step on the dual, ``b_i -= s_t (L_i - mean L) / mean L``). The
-network decides the shape of every robot's region; the prices only move the borders. It does
-this for a few turns of the anchors at once (like a sweep's starting angles), the first of them
-the greedy one, and keeps the allocation of least makespan seen, so it is never worse than
-greedy.
+- **load feedback** (``load_rounds``, on by default): a one-shot network balances loads only
+  through what message passing tells each robot, and greedy decoding of it left the longest
+  route about 8 % above the mean at 5 robots. Each round takes the hard allocation, estimates
+  every robot's route with the convex hull of its tasks (:mod:`halo_vrp.load_rounds`) and
+  prices the robots above the mean (``u_ji -= a_r x_ri``, gains ``a_r = 4 x 0.95^r``); the
+  prices of the round with the shortest estimated longest route are kept. No router call.
+- **greedy**: each task to its most probable robot, routed once;
+- **sample**: the best (least makespan) of the greedy allocation and ``K`` sampled from ``P``.
 
-The decaying steps stall before the routes are even: at 1000 tasks the scores of a border task
-differ by more than the late steps move a price, so the longest route stays 2-3 % above the
-mean. A few *fine* rounds follow, from the best prices: the longest robot's price drops just
-enough that its ``q`` least-held tasks (smallest margin ``log P_ji + b_i - max_k (log P_jk +
-b_k)``) go to their next robot, ``q`` about half its excess share of tasks. Every allocation is
-still an argmax of the network's scores plus one price per robot.
+No polish here: the min-max polish of the baselines is a separate step, so the network's own
+contribution stays visible.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 import torch
 
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
+from halo_vrp.graph import GraphBatch, build_graph
 from halo_vrp.instance import Instance
-from halo_vrp.model import HaloNet
+from halo_vrp.load_rounds import hull_rounds
+from halo_vrp.model import HaloNet, masked_log_softmax
 from halo_vrp.routing.base import Router, route_allocation
 from halo_vrp.solution import Solution
 
-DECODES = ("greedy", "sample", "balance")
-BALANCE_ROUNDS = 24  # defaults of balanced decoding, chosen on generated instances (seeds 0-31,
-# 50000+): 24 rounds instead of 12 at step 8, decay 0.9 were better on every dev set, most with one
-# random depot at n = 1000 (3.16 -> 2.99), at twice the time
-BALANCE_FINE = 12  # fine rounds (module docstring), chosen on the same dev sets: better on each
-# (n = 1000 centre 2.669 -> 2.657, n = 99 m = 5 random depot 2.276 -> 2.269) at 1.4x the time,
-# more than 36 plain rounds; 24 fine rounds gave the same allocations as 12
-BALANCE_TURNS = 8  # chosen on the same dev sets: 8 turns instead of 4 were better on 6 of 7
-# (n = 1000 one random depot 2.940 -> 2.921, n = 99 m = 5 2.241 -> 2.233, depot per robot n = 100
-# 1.355 -> 1.345; n = 1000 centre the same, 2.639 / 2.640) at twice the time; 12 no better than 8
-BALANCE_STEP = 8.0
-BALANCE_DECAY = 0.9
+DECODES = ("greedy", "sample")
+# Load feedback, chosen on generated dev instances (99 tasks, 5 robots, one random depot):
+# 60 rounds at 4 x 0.95^r keeping the best round gave a greedy mean makespan of 2.324 against
+# 2.354 for the last round and 2.394 without rounds.
+LOAD_ROUNDS = 60
+LOAD_PRICE = 4.0
+LOAD_DECAY = 0.95
 
 
 def default_router() -> Router:
@@ -58,89 +48,55 @@ def default_router() -> Router:
     return get_router("numba")
 
 
-def offline_log_probs(model: HaloNet, tasks, starts, ends, anchor_shift=None) -> torch.Tensor:
-    """``log P`` (B, N, M) for offline instances: one graph each, infinite radii.
+def load_gains(rounds: int) -> torch.Tensor:
+    """The gains ``a_r = LOAD_PRICE * LOAD_DECAY^r`` of rounds ``r = 0 .. rounds - 1``, (R,)."""
+    return float(LOAD_PRICE) * LOAD_DECAY ** torch.arange(rounds, dtype=torch.float32)
+
+
+def load_feedback(g: GraphBatch, u: torch.Tensor, rounds: int = LOAD_ROUNDS) -> torch.Tensor:
+    """Scores ``u`` (B, N, M) less the prices of ``rounds`` load-feedback rounds (module
+    docstring), the best round kept."""
+    gains = load_gains(rounds)
+    view = g.task_robot.transpose(1, 2)  # (B, N, M)
+    xy = (g.task_xy, g.robot_xy, g.depot_xy)
+    x = hull_rounds(
+        u.detach().numpy(),
+        view.numpy(),
+        *(t.detach().double().numpy() for t in xy),
+        g.robot_mask.numpy(),
+        gains.double().numpy(),
+        True,
+    )
+    x = torch.as_tensor(x, dtype=u.dtype)  # (R, B, M)
+    return u - (gains[:, None, None] * x).sum(0)[:, None, :]
+
+
+def log_probs(
+    model: HaloNet,
+    tasks,
+    starts,
+    ends,
+    anchor_shift: torch.Tensor | None = None,
+    *,
+    load_rounds: int = LOAD_ROUNDS,
+    forward=None,
+) -> torch.Tensor:
+    """``log P`` (B, N, M) of a batch of instances, every robot seeing every task.
 
     ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units; ``anchor_shift``
-    (B,) turns the anchors (:func:`halo_vrp.model.robot_anchors`).
+    (B,) turns the anchors (:func:`halo_vrp.anchors.robot_anchors`); ``load_rounds``: rounds of
+    load feedback (0: the network alone); ``forward``: a callable ``GraphBatch -> log P`` run
+    instead of ``model`` (e.g. a traced copy of it), for ``load_rounds = 0`` only.
     """
-    g = build_graph(starts, ends, tasks, tau=math.inf, r=math.inf, k=model.config.knn)
-    return model(g, anchor_shift)
-
-
-def balanced_assignments(
-    logp: np.ndarray,
-    route_lengths,
-    rounds: int = BALANCE_ROUNDS,
-    step: float = BALANCE_STEP,
-    decay: float = BALANCE_DECAY,
-    fine: int = BALANCE_FINE,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Price-balanced argmax allocations of ``T`` score tables of one instance.
-
-    Parameters
-    ----------
-    logp
-        ``(T, N, M)`` log-probabilities (``-inf`` where a robot may not take a task).
-    route_lengths
-        ``assign (T, N) -> lengths (T, M)``: routes a batch of allocations.
-    rounds, step, decay
-        Round ``t`` moves the prices by ``step * decay**t`` times each robot's relative
-        excess length.
-    fine
-        Fine rounds after those, from each table's best prices (module docstring).
-
-    Returns
-    -------
-    assign
-        ``((rounds + fine) * T, N)``: every allocation tried, round by round (the first ``T``
-        are the plain argmax).
-    lengths
-        ``((rounds + fine) * T, M)``: their route lengths.
-    """
-    t, _, m = logp.shape
-    prices = np.zeros((t, 1, m))
-    best = np.full(t, np.inf)
-    best_prices, best_length = prices.copy(), np.zeros((t, m))
-    tried, lengths = [], []
-    for k in range(rounds + fine):
-        if k == rounds:  # the fine rounds start from each table's best allocation
-            prices, length = best_prices.copy(), best_length.copy()
-        if k >= rounds:
-            prices = _shed_longest(logp, prices, length)
-        assign = np.argmax(logp + prices, axis=-1)
-        length = route_lengths(assign)
-        tried.append(assign)
-        lengths.append(length)
-        better = length.max(axis=1) < best
-        best[better] = length[better].max(axis=1)
-        best_prices[better], best_length[better] = prices[better], length[better]
-        if k < rounds:
-            mean = np.maximum(length.mean(axis=1, keepdims=True), 1e-12)
-            prices = prices - (step * decay**k * (length - mean) / mean)[:, None, :]
-    return np.concatenate(tried), np.concatenate(lengths)
-
-
-def _shed_longest(logp: np.ndarray, prices: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """Prices (T, 1, M) under which each table's longest robot loses its ``q`` least-held tasks.
-
-    ``length`` (T, M) are the routes of ``argmax(logp + prices)``; ``q`` is half the robot's
-    share of tasks times its relative excess over the mean length, at least 1, and the robot
-    keeps at least one task.
-    """
-    prices = prices.copy()
-    score = logp + prices
-    assign = score.argmax(axis=-1)
-    for b in range(len(score)):
-        r = int(np.argmax(length[b]))
-        own = np.flatnonzero(assign[b] == r)
-        if len(own) <= 1:
-            continue
-        held = score[b, own, r] - np.delete(score[b, own], r, axis=1).max(axis=1)
-        excess = (length[b, r] - length[b].mean()) / max(length[b, r], 1e-12)
-        q = min(max(1, round(0.5 * len(own) * excess)), len(own) - 1)
-        prices[b, 0, r] -= np.sort(held)[q - 1] + 1e-6
-    return prices
+    if load_rounds < 0:
+        raise HaloError(f"load_rounds must be non-negative, got {load_rounds}")
+    if forward is not None and load_rounds:
+        raise HaloError("a custom forward computes log P: it takes no load rounds")
+    g = build_graph(starts, ends, tasks, k=model.config.knn)
+    if not load_rounds:
+        return model(g, anchor_shift) if forward is None else forward(g)
+    u = load_feedback(g, model.scores(g, anchor_shift), load_rounds)
+    return masked_log_softmax(u, g)
 
 
 def sample_assignments(
@@ -157,11 +113,12 @@ def sample_assignments(
 
 @torch.inference_mode()
 def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = None) -> np.ndarray:
-    """Route lengths (B, M) of the greedy allocations of a batch of equal-size instances."""
+    """Route lengths (B, M) of the network's greedy allocations (no load feedback) of a batch
+    of equal-size instances: what training validates and baselines against."""
     router = router or default_router()
     was = model.training
     model.eval()
-    logp = offline_log_probs(model, tasks, starts, ends)
+    logp = log_probs(model, tasks, starts, ends, load_rounds=0)
     model.train(was)
     assign = logp.argmax(-1).numpy()
     lengths, _ = route_allocation(
@@ -178,9 +135,7 @@ def allocate(
     samples: int = 8,
     seed: int = 0,
     router: Router | None = None,
-    rounds: int = BALANCE_ROUNDS,
-    turns: int = BALANCE_TURNS,
-    fine: int = BALANCE_FINE,
+    load_rounds: int = LOAD_ROUNDS,
 ) -> Solution:
     """Allocate and route one instance.
 
@@ -190,35 +145,27 @@ def allocate(
         A trained :class:`HaloNet` (e.g. :func:`halo_vrp.model.load_default_model`).
     decode
         ``greedy``: each task to its most probable robot; ``sample``: the best (least
-        makespan) of ``samples`` allocations sampled from ``P`` and the greedy one;
-        ``balance``: the best of the price-balanced allocations (module docstring).
+        makespan) of ``samples`` allocations sampled from ``P`` and the greedy one.
     samples
         ``K`` for ``decode="sample"``.
-    rounds, turns, fine
-        ``decode="balance"``: price rounds, anchor turns tried side by side (one when the
-        model has no symmetry breaker) and fine rounds; ``(rounds + fine) * turns``
-        allocations are routed in all.
     seed
         Seeds the sampling; same seed, same solution.
     router
         Single-robot router (default: :func:`default_router`).
+    load_rounds
+        Rounds of load feedback before decoding (module docstring); 0: the network alone.
 
     Returns
     -------
     Solution
-        ``runtime_s`` is the wall time of graph, network, sampling and routing together.
+        ``runtime_s`` is the wall time of graph, network, decoding and routing together.
     """
     if decode not in DECODES:
         raise HaloError(f"unknown decode {decode!r}; choose from {DECODES}")
     if decode == "sample" and samples < 1:
         raise HaloError(f"samples must be at least 1, got {samples}")
-    if decode == "balance" and (rounds < 1 or turns < 1 or fine < 0):
-        raise HaloError(
-            f"rounds and turns must be at least 1 and fine at least 0, got {rounds}, {turns}"
-            f" and {fine}"
-        )
     router = router or default_router()
-    method = {"greedy": "halo-greedy", "sample": f"halo-best{samples}"}.get(decode, "halo-balance")
+    method = "halo-greedy" if decode == "greedy" else f"halo-best{samples}"
     t0 = time.perf_counter()
     m = instance.num_robots
     if instance.num_tasks == 0:
@@ -227,9 +174,7 @@ def allocate(
     tasks = instance.tasks[None]
     starts, ends = instance.robot_starts[None], instance.robot_depots[None]
     model.eval()
-    if decode == "balance":
-        return _allocate_balanced(model, instance, router, rounds, turns, fine, seed, t0, method)
-    logp = offline_log_probs(model, tasks, starts, ends)  # (1, N, M)
+    logp = log_probs(model, tasks, starts, ends, load_rounds=load_rounds)  # (1, N, M)
     assign = logp.argmax(-1)  # (1, N)
     if decode == "sample":
         gen = torch.Generator().manual_seed(int(seed))
@@ -246,25 +191,3 @@ def allocate(
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: greedy wins ties
     runtime = time.perf_counter() - t0
     return Solution(instance, routes[best], method, runtime, seed)
-
-
-def _allocate_balanced(model, instance, router, rounds, turns, fine, seed, t0, method) -> Solution:
-    """``allocate(decode="balance")``: see the module docstring."""
-    if model.config.symmetry == "none":
-        turns = 1  # the anchors do not exist: every turn would give the same scores
-    shift = torch.remainder(0.5 + torch.arange(turns) / turns, 1.0)  # turn 0 is the greedy one
-    tasks = np.repeat(instance.tasks[None], turns, 0)
-    starts = np.repeat(instance.robot_starts[None], turns, 0)
-    ends = np.repeat(instance.robot_depots[None], turns, 0)
-    logp = offline_log_probs(model, tasks, starts, ends, shift).numpy()  # (T, N, M)
-    routes_tried: list[list[np.ndarray]] = []  # in the order of balanced_assignments' rows
-
-    def route_lengths(assign: np.ndarray) -> np.ndarray:
-        lengths, routes = route_allocation(router, tasks, assign, starts, ends)
-        routes_tried.extend(routes)
-        return lengths
-
-    _, lengths = balanced_assignments(logp, route_lengths, rounds, fine=fine)
-    best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the greedy one wins ties
-    runtime = time.perf_counter() - t0
-    return Solution(instance, routes_tried[best], method, runtime, seed)

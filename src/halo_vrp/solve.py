@@ -25,27 +25,25 @@ class SolveOptions:
     samples
         HALO: 1 for greedy decoding, ``K > 1`` for the best of greedy and ``K`` samples.
     model
-        HALO weights: a shipped name (``default``, ``paper``) or a checkpoint path.
-    balance
-        HALO: 0 for greedy (or sampled) decoding, ``R > 0`` for ``R`` rounds of balanced
-        decoding (:mod:`halo_vrp.policy`); not together with ``samples > 1``.
+        HALO weights: a shipped name (``default``, ``paper``, ``online``) or a checkpoint path.
+    load_rounds
+        HALO: rounds of load feedback before decoding; ``None``: the decoder's default
+        (:data:`halo_vrp.policy.LOAD_ROUNDS`), 0: none.
     """
 
     time_limit_s: float = 10.0
     seed: int = 0
     samples: int = 1
     model: str = "default"
-    balance: int = 0
+    load_rounds: int | None = None
 
     def __post_init__(self) -> None:
         if not self.time_limit_s > 0:
             raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
         if self.samples < 1:
             raise HaloError(f"samples must be at least 1, got {self.samples}")
-        if self.balance < 0:
-            raise HaloError(f"balance rounds must be non-negative, got {self.balance}")
-        if self.balance and self.samples > 1:
-            raise HaloError("choose sampled (samples > 1) or balanced (balance > 0) decoding")
+        if self.load_rounds is not None and self.load_rounds < 0:
+            raise HaloError(f"load rounds must be non-negative, got {self.load_rounds}")
 
 
 def _ortools(instance: Instance, opts: SolveOptions) -> Solution:
@@ -68,22 +66,27 @@ def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
 
 @functools.lru_cache(maxsize=4)
 def halo_model(name_or_path: str):
-    """Load HALO weights once per process: ``runtime_s`` excludes model loading (SPEC 2)."""
-    from halo_vrp.model import load_default_model, load_model
+    """Load HALO weights once per process: ``runtime_s`` excludes model loading."""
+    from halo_vrp.model import SHIPPED, load_default_model, load_model
 
-    if name_or_path in ("default", "paper", "online"):
+    if name_or_path in SHIPPED:
         return load_default_model(name_or_path)
     return load_model(name_or_path)
 
 
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.policy import allocate
+    from halo_vrp.policy import LOAD_ROUNDS, allocate
 
     model = halo_model(opts.model)
-    if opts.balance:
-        return allocate(model, instance, decode="balance", rounds=opts.balance, seed=opts.seed)
     decode = "greedy" if opts.samples == 1 else "sample"
-    return allocate(model, instance, decode=decode, samples=opts.samples, seed=opts.seed)
+    return allocate(
+        model,
+        instance,
+        decode=decode,
+        samples=opts.samples,
+        seed=opts.seed,
+        load_rounds=LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds,
+    )
 
 
 METHODS: dict[str, Callable[[Instance, SolveOptions], Solution]] = {
@@ -110,7 +113,7 @@ def _run(instance: Instance, method: str, opts: SolveOptions, polish_s: float) -
 def _warm_up(method: str, model: str, polish: bool) -> None:
     """Load weights and numba's compiled kernels once per process, before any clock starts.
 
-    Like model loading (SPEC section 2), this one-off cost (about a second from numba's cache)
+    Like model loading, this one-off cost (about a second from numba's cache)
     is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm.
     """
     if method in ("ortools", "lkh"):

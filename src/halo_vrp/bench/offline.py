@@ -25,7 +25,7 @@ class MethodRow:
     polish_s: float = 0.0  # -1: polish_budget(n)
     samples: int = 1
     model: str = "default"
-    balance: int = 0
+    load_rounds: int | None = None  # None: the decoder's default
 
 
 def polish_budget(num_tasks: int) -> float:
@@ -38,15 +38,13 @@ ROWS = {
     "ortools-10s": MethodRow("ortools", time_limit_s=10.0),
     "sweep": MethodRow("sweep"),
     "sweep+polish": MethodRow("sweep", polish_s=-1.0),
-    "halo-paper": MethodRow("halo", model="paper"),
-    "halo-paper-x8": MethodRow("halo", model="paper", samples=8),
+    # the paper's network as published, decoded as published (no load feedback)
+    "halo-paper": MethodRow("halo", model="paper", load_rounds=0),
+    "halo-paper-x8": MethodRow("halo", model="paper", samples=8, load_rounds=0),
     "halo": MethodRow("halo"),
     "halo-x8": MethodRow("halo", samples=8),
     "halo+polish": MethodRow("halo", polish_s=-1.0),
     "halo-x8+polish": MethodRow("halo", samples=8, polish_s=-1.0),
-    # 24: policy.BALANCE_ROUNDS, written out because importing policy would load torch here
-    "halo-balance": MethodRow("halo", balance=24),
-    "halo-balance+polish": MethodRow("halo", balance=24, polish_s=-1.0),
 }
 DEFAULT_ROWS = (
     "ortools-1s",
@@ -55,7 +53,6 @@ DEFAULT_ROWS = (
     "halo-paper",
     "halo",
     "halo-x8",
-    "halo-balance",
     "halo+polish",
     "halo-x8+polish",
 )
@@ -106,7 +103,7 @@ def run_offline(
                             seed=seed,
                             samples=row.samples,
                             model=row.model,
-                            balance=row.balance,
+                            load_rounds=row.load_rounds,
                         )
                     except HaloError as exc:  # e.g. OR-Tools without a solution in time
                         record["failed"] = str(exc)

@@ -2,11 +2,12 @@
 
 from halo_vrp.train.curriculum import Curriculum, sample_batch
 from halo_vrp.train.reinforce import BASELINES, advantages, reinforce_loss
-from halo_vrp.train.trainer import TrainConfig, train
+from halo_vrp.train.trainer import RECIPES, TrainConfig, train
 
 __all__ = [
     "BASELINES",
     "Curriculum",
+    "RECIPES",
     "TrainConfig",
     "advantages",
     "reinforce_loss",

@@ -1,4 +1,4 @@
-"""The depot-spread curriculum of SPEC section 3, and the training batches it draws.
+"""The depot-spread curriculum of the seed paper, and the training batches it draws.
 
 Training starts with single-depot instances, the depot at the centre with a near-zero spread.
 With progress ``p = min(1, step / ramp_steps)`` the share of multi-depot instances grows to
@@ -39,8 +39,6 @@ class Curriculum:
         ``s_0``: the near-zero spread of the start (and of single-depot instances throughout).
     final_multi
         Share of multi-depot instances at the end of the ramp.
-    enabled
-        ``False``: every instance is a centre-depot instance (no curriculum).
     single_random
         Share of the single-depot instances whose depot spreads like the multi-depot ones
         (uniform in the square after the ramp) instead of staying at the centre (0: none).
@@ -51,7 +49,6 @@ class Curriculum:
     ramp_steps: int = 1000
     start_spread: float = 0.01
     final_multi: float = 0.5
-    enabled: bool = True
     single_random: float = 0.0
     fleet_sizes: tuple[int, ...] = ()
 
@@ -71,7 +68,7 @@ class Curriculum:
         return self.start_spread + (1 - self.start_spread) * self.progress(step)
 
     def multi_share(self, step: int) -> float:
-        return self.final_multi * self.progress(step) if self.enabled else 0.0
+        return self.final_multi * self.progress(step)
 
 
 def check_fleet_sizes(sizes) -> tuple[int, ...]:
@@ -102,9 +99,6 @@ def sample_batch(
     if curriculum.fleet_sizes:
         num_robots = curriculum.fleet_sizes[int(rng.integers(len(curriculum.fleet_sizes)))]
     tasks = rng.random((batch, num_tasks, 2))
-    if not curriculum.enabled:
-        depots = np.full((batch, num_robots, 2), 0.5)
-        return tasks, depots, depots.copy()
     multi = rng.random(batch) < curriculum.multi_share(step)
     single = 0.5 + (rng.random((batch, 1, 2)) - 0.5) * curriculum.start_spread
     if curriculum.single_random > 0:  # no extra draws otherwise: default batches unchanged

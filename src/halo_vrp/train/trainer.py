@@ -23,11 +23,19 @@ import numpy as np
 import torch
 
 from halo_vrp.errors import HaloError
-from halo_vrp.model import HaloNet, ModelConfig, model_from_checkpoint, save_model
-from halo_vrp.policy import greedy_lengths, offline_log_probs, sample_assignments
+from halo_vrp.model import (
+    FORMAT,
+    FORMAT_VERSION,
+    HaloNet,
+    ModelConfig,
+    load_model,
+    model_from_checkpoint,
+    save_model,
+)
+from halo_vrp.policy import greedy_lengths, log_probs, sample_assignments
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.train.curriculum import Curriculum, check_fleet_sizes, sample_batch
-from halo_vrp.train.reinforce import BASELINES, reinforce_loss, robot_credit_loss
+from halo_vrp.train.reinforce import BASELINES, reinforce_loss
 from halo_vrp.train.views import sample_views
 
 CHECKPOINT_FORMAT = "halo_vrp.train"
@@ -50,12 +58,13 @@ VAL_SEED = 20240601  # the validation sets are the same for every run
 class TrainConfig:
     """Everything that defines a training run (all plain values, so ``TrainConfig(**kw)``).
 
+    The shipped weights each come from a named recipe, :meth:`named` (``halo train --config
+    NAME``); its defaults are the recipe.
+
     Parameters
     ----------
     model
-        Named architecture (``default`` or ``paper``, see :class:`ModelConfig`).
-    model_overrides
-        :class:`ModelConfig` fields changed from the named architecture (ablations).
+        Named architecture (:meth:`halo_vrp.model.ModelConfig.named`).
     seed
         Seeds the initial weights, the instances and the samples.
     steps
@@ -67,13 +76,8 @@ class TrainConfig:
     lr, lr_final, grad_clip
         Adam learning rate, decayed linearly to ``lr * lr_final`` at the last step (1: constant);
         gradient-norm clipping (0: none).
-    baseline, normalise_advantage, robot_credit
-        REINFORCE baseline (``instance``, ``batch`` or ``greedy``), advantage normalisation,
-        and the weight ``lambda`` of the per-robot credit term (0: off), see
-        :mod:`halo_vrp.train.reinforce`.
-    curriculum, ramp_steps
-        Use the depot curriculum (else centre depot only), reaching its end after
-        ``ramp_steps`` (0: half the run).
+    baseline
+        REINFORCE baseline, ``instance`` or ``batch`` (:mod:`halo_vrp.train.reinforce`).
     single_random
         :attr:`Curriculum.single_random`: share of the single-depot instances whose depot
         spreads over the square with the curriculum instead of staying at the centre (0: none).
@@ -85,17 +89,17 @@ class TrainConfig:
     robots_choices
         :attr:`Curriculum.fleet_sizes`: each step draws its fleet size from these (empty: every
         step has ``num_robots``). The validation sets keep ``num_robots``.
+    init
+        Start from trained weights instead of random ones: the name of a recipe (trained
+        first, into ``OUT/<name>/``, and its ``best.pt`` taken) or a model file.
     val_size, val_every, ckpt_every
         Validation instances per set (centre depot and one depot per robot, fixed seeds),
         validation/log period and checkpoint period (a multiple of ``val_every``).
     threads
         Torch and numba threads used by the run.
-    router_kicks
-        Iterated-local-search kicks of the training router (0: local search only, cheap).
     """
 
     model: str = "default"
-    model_overrides: dict = field(default_factory=dict)
     seed: int = 0
     steps: int = 20000
     batch_size: int = 16
@@ -106,21 +110,17 @@ class TrainConfig:
     lr_final: float = 1.0
     grad_clip: float = 1.0
     baseline: str = "instance"
-    normalise_advantage: bool = False
-    robot_credit: float = 0.0
-    curriculum: bool = True
-    ramp_steps: int = 0
     single_random: float = 0.0
     instances: str = "offline"
     robots_choices: tuple[int, ...] = ()
+    init: str = ""
     val_size: int = 64
     val_every: int = 100
     ckpt_every: int = 500
     threads: int = 1
-    router_kicks: int = 0
 
     def __post_init__(self) -> None:
-        _ = self.model_config  # validates the name and the overrides
+        _ = self.model_config  # validates the name
         object.__setattr__(self, "robots_choices", check_fleet_sizes(self.robots_choices))
         for name in ("steps", "batch_size", "samples", "num_tasks", "num_robots", "val_size"):
             if getattr(self, name) < 1:
@@ -131,28 +131,37 @@ class TrainConfig:
             raise HaloError(f"unknown baseline {self.baseline!r}; choose from {BASELINES}")
         if self.baseline == "instance" and self.samples < 2:
             raise HaloError("the instance baseline needs samples >= 2")
-        if not 0 < self.lr_final <= 1 or self.robot_credit < 0:
-            raise HaloError("lr_final must lie in (0, 1] and robot_credit must be non-negative")
-        if self.lr <= 0 or self.grad_clip < 0 or self.ramp_steps < 0 or self.threads < 1:
-            raise HaloError("lr must be positive; grad_clip, ramp_steps >= 0; threads >= 1")
+        if not 0 < self.lr_final <= 1:
+            raise HaloError("lr_final must lie in (0, 1]")
+        if self.lr <= 0 or self.grad_clip < 0 or self.threads < 1:
+            raise HaloError("lr must be positive; grad_clip >= 0; threads >= 1")
         _ = self.schedule  # validates single_random
         if self.instances not in INSTANCES:
             raise HaloError(f"instances must be one of {INSTANCES}, got {self.instances!r}")
 
     @classmethod
-    def quick(cls, **overrides) -> TrainConfig:
-        """A run of a few seconds for CI and smoke tests."""
+    def named(cls, name: str, **overrides) -> TrainConfig:
+        """The recipe ``name`` of :data:`RECIPES` (the shipped weights' own), with overrides."""
+        if name not in RECIPES:
+            raise HaloError(f"unknown training recipe {name!r}; choose from {', '.join(RECIPES)}")
+        return replace(RECIPES[name], **overrides)
+
+    @classmethod
+    def quick(cls, name: str = "default", **overrides) -> TrainConfig:
+        """Recipe ``name`` cut to a run of a few seconds, for CI and smoke tests."""
         base = dict(
             steps=20,
             batch_size=4,
             samples=4,
             num_tasks=20,
             num_robots=3,
+            robots_choices=(),
+            init="",
             val_size=8,
             val_every=5,
             ckpt_every=10,
         )
-        return cls(**{**base, **overrides})
+        return cls.named(name, **{**base, **overrides})
 
     @classmethod
     def from_dict(cls, data: dict) -> TrainConfig:
@@ -164,21 +173,47 @@ class TrainConfig:
 
     @property
     def model_config(self) -> ModelConfig:
-        base = asdict(ModelConfig.named(self.model))
-        unknown = set(self.model_overrides) - set(base)
-        if unknown:
-            raise HaloError(f"unknown model_overrides keys {sorted(unknown)}")
-        return ModelConfig(**{**base, **self.model_overrides})
+        return ModelConfig.named(self.model)
 
     @property
     def schedule(self) -> Curriculum:
-        ramp = self.ramp_steps or max(1, self.steps // 2)
         return Curriculum(
-            ramp_steps=ramp,
-            enabled=self.curriculum,
+            ramp_steps=max(1, self.steps // 2),
             single_random=self.single_random,
             fleet_sizes=self.robots_choices,
         )
+
+
+# The recipes of the shipped weights (halo_vrp/weights/NAME.pt is OUT/best.pt of
+# ``halo train --config NAME --output-dir OUT``).
+RECIPES = {
+    # 28,000 steps of 16 instances x 8 samples, fleets of 5 and 10, half the single depots
+    # anywhere in the square: 76 minutes on one core of the project's 2-core machine
+    "default": TrainConfig(
+        model="default",
+        steps=28000,
+        lr=1e-3,
+        lr_final=0.1,
+        robots_choices=(5, 10),
+        single_random=0.5,
+    ),
+    # the paper's training: batch-mean baseline over 512 routed allocations per step
+    # (64 instances x 8 samples), Adam at a constant lr of 1e-4
+    "paper": TrainConfig(
+        model="paper", steps=1500, batch_size=64, baseline="batch", lr=1e-4, threads=2
+    ),
+    # the online weights: the default architecture with equal-count anchors trained offline
+    # ("online-base"), then fine-tuned on the online planner's local views
+    "online-base": TrainConfig(model="online", steps=14000, lr=1e-3, lr_final=0.1),
+    "online": TrainConfig(
+        model="online",
+        instances="local-views",
+        steps=12000,
+        lr=3e-4,
+        lr_final=0.1,
+        init="online-base",
+    ),
+}
 
 
 def _validation_sets(cfg: TrainConfig) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -194,10 +229,10 @@ def _validation_sets(cfg: TrainConfig) -> dict[str, tuple[np.ndarray, np.ndarray
     return {"val_centre": (tasks, centre, centre), "val_multi": (tasks_multi, own, own)}
 
 
-def _router(cfg: TrainConfig):
+def _router():
     from halo_vrp.routing.numba_router import NumbaRouter
 
-    return NumbaRouter(kicks=cfg.router_kicks)
+    return NumbaRouter(kicks=0)  # local search only: cheap, and the ranking is what counts
 
 
 def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[float, float]:
@@ -211,30 +246,19 @@ def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[f
         )
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
     b, k, n = cfg.batch_size, cfg.samples, tasks.shape[1]
-    logp = offline_log_probs(model, tasks, starts, ends)  # (B, N, M)
+    logp = log_probs(model, tasks, starts, ends, load_rounds=0)  # (B, N, M)
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
     log_prob = chosen.sum(-1)  # (B, K)
-    routed = assign  # the greedy baseline routes each instance's argmax as one more allocation
-    if cfg.baseline == "greedy":
-        routed = torch.cat([assign, logp.argmax(-1)[:, None]], 1)  # (B, K + 1, N)
-    copies = routed.shape[1]
     lengths, _ = route_allocation(
         router,
-        np.repeat(tasks, copies, 0),
-        routed.reshape(b * copies, n).numpy(),
-        np.repeat(starts, copies, 0),
-        np.repeat(ends, copies, 0),
+        np.repeat(tasks, k, 0),
+        assign.reshape(b * k, n).numpy(),
+        np.repeat(starts, k, 0),
+        np.repeat(ends, k, 0),
     )
-    lengths = lengths.reshape(b, copies, -1)  # (B, K [+ 1], M)
-    greedy = None
-    if copies > k:
-        greedy = torch.as_tensor(lengths[:, k].max(-1), dtype=torch.float32)
-    cost = torch.as_tensor(lengths[:, :k].max(-1), dtype=torch.float32)
-    loss = reinforce_loss(log_prob, cost, cfg.baseline, cfg.normalise_advantage, greedy)
-    if cfg.robot_credit > 0:
-        per_robot = torch.as_tensor(lengths[:, :k], dtype=torch.float32)
-        loss = loss + cfg.robot_credit * robot_credit_loss(chosen, assign, per_robot)
+    cost = torch.as_tensor(lengths.reshape(b, k, -1).max(-1), dtype=torch.float32)  # (B, K)
+    loss = reinforce_loss(log_prob, cost, cfg.baseline)
     frac = (step - 1) / max(1, cfg.steps - 1)
     for group in optimizer.param_groups:  # stateless schedule: resumes exactly
         group["lr"] = cfg.lr * (1 - (1 - cfg.lr_final) * frac)
@@ -263,8 +287,8 @@ def _save_state(path: Path, cfg, model, optimizer, step, best, wall) -> None:
             "config": asdict(cfg),
             "step": step,
             "model": {
-                "format": "halo_vrp.model",
-                "version": 1,
+                "format": FORMAT,
+                "version": FORMAT_VERSION,
                 "config": asdict(model.config),
                 "state_dict": model.state_dict(),
             },
@@ -283,10 +307,10 @@ def _load_state(path: Path, cfg: TrainConfig) -> dict:
         raise HaloError(f"{path} is not a halo_vrp training checkpoint")
     if data.get("version") != CHECKPOINT_VERSION:
         raise HaloError(f"{path} has training checkpoint version {data.get('version')}")
-    # fields added later default in checkpoints written before them
-    saved = {**asdict(TrainConfig()), **data["config"]}
+    saved = data["config"]
     if saved != asdict(cfg):
-        diff = sorted(k for k in saved if saved[k] != asdict(cfg).get(k))
+        now = asdict(cfg)
+        diff = sorted(k for k in {*saved, *now} if saved.get(k) != now.get(k))
         raise HaloError(f"cannot resume {path}: its configuration differs in {diff}")
     return data
 
@@ -341,6 +365,8 @@ def train(
 
     torch.manual_seed(cfg.seed)
     model = HaloNet(cfg.model_config)
+    if cfg.init and not resume:
+        model.load_state_dict(_initial_weights(cfg, out, progress).state_dict(), strict=True)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     start, best, wall0 = 0, float("inf"), 0.0
     rows: list[dict] = []
@@ -361,7 +387,7 @@ def train(
         writer.writeheader()
         writer.writerows(rows)
 
-    router = _router(cfg)
+    router = _router()
     # numba's OpenMP layer resets the OpenMP thread count when it starts (to its own count),
     # and torch shares it: start it now, then set torch's threads (oversubscribed torch
     # threads on a busy machine made every op 100-1000x slower).
@@ -409,7 +435,7 @@ def train(
             score = (vals["val_centre"] + vals["val_multi"]) / 2
             if score < best:
                 best = score
-                save_model(model, out / "best.pt")
+                save_model(model, out / "best.pt", asdict(cfg))
             if step % cfg.ckpt_every == 0 or step == end:
                 _save_state(ckpt_path, cfg, model, optimizer, step, best, wall)
     finally:
@@ -422,9 +448,21 @@ def train(
         if numba is not None:
             numba.set_num_threads(numba_threads)
     model.eval()
-    return save_model(model, out / "final.pt")
+    return save_model(model, out / "final.pt", asdict(cfg))
 
 
-def config_with(config: TrainConfig, **changes) -> TrainConfig:
-    """``config`` with some fields changed (validated again)."""
-    return replace(config, **changes)
+def _initial_weights(cfg: TrainConfig, out: Path, progress: bool) -> HaloNet:
+    """The weights ``cfg.init`` names: a recipe's ``best.pt`` (that recipe trained first, into
+    ``out/<name>``, resuming it if it was cut short) or a model file."""
+    if cfg.init in RECIPES:
+        first = out / cfg.init
+        if not (first / "final.pt").is_file():
+            resume = (first / "checkpoint.pt").is_file()
+            train(TrainConfig.named(cfg.init), first, resume=resume, progress=progress)
+        path = first / "best.pt"
+    else:
+        path = Path(cfg.init)
+    start = load_model(path)
+    if start.config != cfg.model_config:
+        raise HaloError(f"{path} is not a {cfg.model!r} network: cannot start from it")
+    return start
