@@ -1,19 +1,22 @@
 """Speed and quality of the single-robot routers on uniform random closed tours.
 
 Run ``python benchmarks/router.py``; it prints a markdown table and writes it to
-``benchmarks/results/router.md``. Gaps are ``mean(length / reference - 1)``.
+``benchmarks/results/router/router.md``. Gaps are ``mean(length / reference - 1)``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shlex
+import sys
 import time
 from pathlib import Path
 
 import numba
 import numpy as np
 
+from halo_vrp.bench.provenance import header
 from halo_vrp.routing import ExactRouter, NumbaRouter, ORToolsRouter
 
 
@@ -46,7 +49,9 @@ def main() -> None:
     parser.add_argument("--exact-tours", type=int, default=500)
     parser.add_argument("--ortools-tours", type=int, default=12)
     parser.add_argument("--ortools-seconds", type=float, default=1.0)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results/router.md")
+    parser.add_argument(
+        "--out", type=Path, default=Path(__file__).parent / "results/router/router.md"
+    )
     args = parser.parse_args()
     load = os.getloadavg()[0]
     rng = np.random.default_rng(args.seed)
@@ -92,6 +97,10 @@ def main() -> None:
         rows.append(("speed", label, f"{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU"))
 
     lines = [
+        "# Single-robot routers",
+        "",
+        *header(shlex.join(["python", "benchmarks/router.py", *sys.argv[1:]])),
+        "",
         f"NumbaRouter defaults ({router}), {numba.get_num_threads()} threads, seed {args.seed},",
         f"{os.cpu_count()} CPUs, load average {load:.1f} at the start.",
         "",

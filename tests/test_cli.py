@@ -197,3 +197,16 @@ def test_bench_online_resumes_a_killed_run(tmp_path, capsys):
 def test_bench_online_bad_options(tmp_path, capsys, args):
     assert main(["bench", "online", *args, "--output-dir", str(tmp_path)]) == 2
     assert _error_line(capsys).startswith("halo: error:")
+
+
+def test_bench_offline_writes_rows_and_provenance(tmp_path):
+    args = ["bench", "offline", "--suite", "paper", "--instances", "1", "--methods", "sweep,halo"]
+    assert main([*args, "--output-dir", str(tmp_path)]) == 0
+    with (tmp_path / "paper.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["setting"], r["method"]) for r in rows] == [
+        (f"n={n} m=10", m) for n in (50, 100, 600, 800, 1000) for m in ("sweep", "halo")
+    ]
+    assert all(float(r["makespan"]) >= float(r["lower_bound"]) - 1e-9 for r in rows)
+    text = (tmp_path / "paper.md").read_text()
+    assert "Command: `halo bench offline --suite paper" in text and "Commit: `" in text

@@ -7,6 +7,7 @@ stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -153,6 +154,7 @@ def _cmd_bench(args: argparse.Namespace) -> None:
         methods=args.methods.split(",") if args.methods else None,
         instances=args.instances,
         seed=args.seed,
+        command=args.command_line,
     )
 
 
@@ -349,7 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
+    args.command_line = shlex.join(["halo", *argv])  # named in the results files it writes
     try:
         args.func(args)
     except HaloError as exc:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import shlex
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from halo_vrp.bench.provenance import header
 from halo_vrp.bench.suites import SUITES, Setting
 from halo_vrp.errors import HaloError
 from halo_vrp.solve import solve
@@ -65,8 +65,12 @@ def run_offline(
     methods: list[str] | None = None,
     instances: int | None = None,
     seed: int = 0,
+    command: str = "",
 ) -> Path:
-    """Run a suite, write ``out_dir/<suite>.csv`` (one line per run) and ``<suite>.md``."""
+    """Run a suite, write ``out_dir/<suite>.csv`` (one line per run) and ``<suite>.md``.
+
+    ``command``: the command line named in the markdown's header (default: this call).
+    """
     if suite not in SUITES:
         raise HaloError(f"unknown suite {suite!r}; choose from {', '.join(sorted(SUITES))}")
     names = list(methods or DEFAULT_ROWS)
@@ -119,12 +123,13 @@ def run_offline(
         writer.writeheader()
         writer.writerows(records)
     md_path = out_dir / f"{suite}.md"
-    md_path.write_text(markdown_table(suite, settings, names, records))
+    command = command or f"run_offline({suite!r}, methods={names}, instances={instances})"
+    md_path.write_text(markdown_table(suite, settings, names, records, command))
     return md_path
 
 
 def markdown_table(
-    suite: str, settings: list[Setting], names: list[str], records: list[dict]
+    suite: str, settings: list[Setting], names: list[str], records: list[dict], command: str
 ) -> str:
     """Mean makespan (mean seconds) per setting and method, lower bound and references beside."""
     refs = sorted({key for s in settings for key in s.references})
@@ -132,10 +137,11 @@ def markdown_table(
     lines = [
         f"# Offline suite `{suite}`",
         "",
-        f"Command: `halo {' '.join(shlex.quote(a) for a in sys.argv[1:])}`",
+        *header(command),
         "",
-        "Mean makespan (mean wall seconds per instance); lower bound of SPEC section 1;"
-        " [k empty]: routes left unused; x: no solution (k of the instances failed).",
+        "Mean makespan (mean wall seconds per instance); lower bound max_j min_i (|l_i - t_j| +"
+        " |t_j - d_i|); [k empty]: routes left unused; x: no solution (k of the instances"
+        " failed).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Regenerate the results tables of the docs, one folder each under benchmarks/results/.
+#
+#   bash benchmarks/tables.sh [TABLE ...] [--data DIR]
+#
+# TABLE: router, seed3333, paper, generalisation, mtsplib, minmax, online (default: all).
+# DIR: the folder of the public benchmark sets (default ../shared/benchmarks when present).
+# Each offline run is one process on one core (numba and torch at one thread), so the times
+# are per instance on one core; the online bench spreads its runs over 2 worker processes.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+DATA=()
+TABLES=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --data) DATA=(--data "$2"); shift 2 ;;
+    *) TABLES+=("$1"); shift ;;
+  esac
+done
+[ ${#TABLES[@]} -gt 0 ] || TABLES=(router seed3333 paper generalisation mtsplib minmax online)
+OUT=benchmarks/results
+LEARNED=halo-paper,halo,halo-x8,halo+polish
+for table in "${TABLES[@]}"; do
+  case "$table" in
+    router) python benchmarks/router.py ;;
+    seed3333|paper|generalisation)
+      halo bench offline --suite "$table" "${DATA[@]}" --methods "sweep,sweep+polish,$LEARNED" \
+        --output-dir "$OUT/offline_$table" ;;
+    mtsplib|minmax)
+      halo bench offline --suite "$table" "${DATA[@]}" \
+        --methods "ortools-1s,sweep,sweep+polish,$LEARNED" --output-dir "$OUT/offline_$table" ;;
+    online)
+      halo bench online --fleets 10x100 --seeds 20 --jobs 2 --output-dir "$OUT/online_10x100" ;;
+    *) echo "unknown table $table" >&2; exit 2 ;;
+  esac
+done
