@@ -8,7 +8,7 @@ from PIL import Image
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online import SimConfig, simulate
-from halo_vrp.online.policies import get_policy
+from halo_vrp.online.registry import get_policy
 from halo_vrp.online.result import Trace, record_frame
 from halo_vrp.online.world import Scenario, World
 from halo_vrp.plotting import animate_run, draw_frame
@@ -33,8 +33,8 @@ class _FramedWorld(World):
         super().__init__(*args, **kwargs)
         self.frames = []
 
-    def _decide(self, alive, heard):
-        super()._decide(alive, heard)
+    def decide(self, alive, heard):
+        super().decide(alive, heard)
         record_frame(self.frames, self.t, self.known, self.plans)
 
 

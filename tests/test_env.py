@@ -69,20 +69,24 @@ def test_observations_in_space_and_as_documented():
             assert (np.diff(d) >= -1e-6).all()
             if steps % 10:
                 continue
-            # the masks are build_graph's on the same arrays (checked every tenth step: torch
-            # is slow on graphs this small)
+            # task_task is build_graph's on the same arrays (checked every tenth step: torch
+            # is slow on graphs this small); the radio and sight masks are the radii's
             g = build_graph(
                 o["robot_xy"][None],
                 o["depot_xy"][None],
                 o["task_xy"][None],
-                tau=FAULTY.comm_radius,
-                r=FAULTY.obs_radius,
                 k=3,
                 robot_mask=o["robot_mask"][None].astype(bool),
                 task_mask=o["task_mask"][None].astype(bool),
             )
-            for key in ("robot_robot", "task_robot", "task_task"):
-                assert np.array_equal(getattr(g, key)[0].numpy(), o[key].astype(bool)), key
+            assert np.array_equal(g.task_task[0].numpy(), o["task_task"].astype(bool))
+            rxy, txy = o["robot_xy"][:nr], o["task_xy"][:nt]
+            rr = np.hypot(*(rxy[:, None] - rxy[None]).transpose(2, 0, 1)) < FAULTY.comm_radius
+            np.fill_diagonal(rr, False)
+            tr = np.hypot(*(rxy[:, None] - txy[None]).transpose(2, 0, 1)) < FAULTY.obs_radius
+            assert np.array_equal(o["robot_robot"][:nr, :nr].astype(bool), rr)
+            assert np.array_equal(o["task_robot"][:nr, :nt].astype(bool), tr)
+            assert not o["robot_robot"][nr:].any() and not o["task_robot"][:, nt:].any()
         obs, *_ = env.step(
             {a: mostly_noop(o, np.random.default_rng(steps)) for a, o in obs.items()}
         )
@@ -135,8 +139,8 @@ def test_go_to_action_heads_for_the_task():
         if n < 2:
             continue
         # the farthest known task, not the one the world's plan heads for
-        j = n - 1 if env._choices[agent][n - 1] != w.plans[i][0] else n - 2
-        task = env._choices[agent][j]
+        j = n - 1 if env.choices(agent)[n - 1] != w.plans[i][0] else n - 2
+        task = env.choices(agent)[j]
         before = math.dist(w.pos[i], w.tasks[task])
         assert before > dt
         env.step({agent: j})

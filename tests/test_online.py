@@ -4,12 +4,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online import Greedy, OwnRoute, SimConfig, get_policy, simulate
-from halo_vrp.online import world as world_module
+from halo_vrp.online import Greedy, OwnRoute, SimConfig, get_policy, motion, scenario, simulate
+from halo_vrp.online.contract import RobotView
+from halo_vrp.online.greedy import nearest_chain
 from halo_vrp.online.knowledge import CoverageGrid
-from halo_vrp.online.policies import RobotView, nearest_chain
 
 SMALL = dict(num_robots=4, num_tasks=30)
 
@@ -295,9 +296,9 @@ class _LoopWorld:
         self.known[i, ids] = True
         if bounds is None:
             self.done_t[i, ids] = t
-        self._news(i, t)
+        self.note_news(i, t)
 
-    def _sense(self, alive: np.ndarray) -> None:
+    def sense(self, alive: np.ndarray) -> None:
         t = self.t
         near = self.task_tree.query_ball_point(self.pos[alive], self.config.obs_radius)
         for i, ids in zip(alive, near, strict=True):
@@ -305,19 +306,19 @@ class _LoopWorld:
             if len(ids) == 0:
                 continue
             st = self.status[ids]
-            new = ids[(st == world_module.ACTIVE) & ~self.known[i, ids]]
+            new = ids[(st == scenario.ACTIVE) & ~self.known[i, ids]]
             if len(new):
                 self.known[i, new] = True
-                self._news(i, t)
-            self._learn_done(i, ids[(st == world_module.DONE) & self.known[i, ids]], t)
+                self.note_news(i, t)
+            self._learn_done(i, ids[(st == scenario.DONE) & self.known[i, ids]], t)
         if self.orders is not None:
-            self._sense_robots(alive)
+            self.sense_robots(alive)
         seen = self.grid.in_view(self.pos[alive])
         cov = self.coverage[alive]
         cov[seen] = t
         self.coverage[alive] = cov
 
-    def _sense_robots(self, alive: np.ndarray) -> None:
+    def sense_robots(self, alive: np.ndarray) -> None:
         """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
 
         A robot seen at the same place on two steps running, not at its depot, has stopped
@@ -325,29 +326,27 @@ class _LoopWorld:
         taken for crashed. A wrong guess costs only help it did not need.
         """
         t, dt = self.t, self.config.dt
-        near = world_module.cKDTree(self.pos).query_ball_point(
-            self.pos[alive], self.config.obs_radius
-        )
+        near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
         for i, js in zip(alive, near, strict=True):
             js = np.asarray([j for j in js if j != i], dtype=np.int64)
             if len(js) == 0:
                 continue
             p = self.pos[js]
-            still = (self._last_seen[i, js] >= t - dt - world_module._EPS) & (
-                np.abs(self._seen_pos[i, js] - p).max(axis=1) < world_module._EPS
+            still = (self.last_seen[i, js] >= t - dt - motion.EPS) & (
+                np.abs(self.seen_pos[i, js] - p).max(axis=1) < motion.EPS
             )
-            away = np.abs(p - self.depots[js]).max(axis=1) > world_module._EPS
+            away = np.abs(p - self.depots[js]).max(axis=1) > motion.EPS
             if not self.beacon and self.orders.rally is not None:
-                away &= np.abs(p - self.orders.rally).max(axis=1) > world_module._EPS
+                away &= np.abs(p - self.orders.rally).max(axis=1) > motion.EPS
             new = js[still & away & ~self.known_crashed[i, js]]
             if len(new):
                 self.known_crashed[i, new] = True
                 self.crash_t[i] = t
-                self._news(i, t)
-            self._last_seen[i, js] = t
-            self._seen_pos[i, js] = p
+                self.note_news(i, t)
+            self.last_seen[i, js] = t
+            self.seen_pos[i, js] = p
 
-    def _deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
+    def deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
         # everyone sends what it knew before the exchange: the result is order-free
         known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
         crashed = self.known_crashed[src].copy()
@@ -359,21 +358,21 @@ class _LoopWorld:
             new = known[k] & ~self.known[d]
             if new.any():
                 self.known[d] |= new
-                self._news(d, self.t)
+                self.note_news(d, self.t)
             ids = np.flatnonzero(done[k])
             self._learn_done(d, ids, self.t, done_t[k, ids])
             np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
             if (crashed[k] & ~self.known_crashed[d]).any():
                 self.known_crashed[d] |= crashed[k]
                 self.crash_t[d] = self.t
-                self._news(d, self.t)
+                self.note_news(d, self.t)
             newer = claim_t[k] > self.claim_t[d]
             self.claim_by[d, newer] = claim_by[k, newer]
             self.claim_t[d, newer] = claim_t[k, newer]
-            self._sent_plans[(int(s), int(d))] = plans[k]
+            self.sent_plans[(int(s), int(d))] = plans[k]
 
 
-@pytest.mark.parametrize("policy", ["greedy", "cbba", "halo-prior"])
+@pytest.mark.parametrize("policy", ["greedy", "cbba", "roster"])
 def test_world_matches_reference_loops(policy):
     from halo_vrp.online.world import World
 
@@ -398,7 +397,7 @@ def test_local_proof_runs_from_the_last_time_a_task_may_have_appeared():
         known = np.isfinite(done_t)
         world.known[0], world.known_done[0], world.done_t[0] = known, known, done_t
         world.crash_t[0] = crash_t
-        return world._proof_start(0)
+        return world.proof_start(0)
 
     bounds = np.array([0.4, 0.1, 0.9, 0.3] + [np.inf] * 6)
     # nothing hidden: no task can appear after the start, whatever completions it learns of
@@ -422,7 +421,7 @@ def test_messages_carry_when_tasks_were_done():
     world.done_t[0, 4] = 0.7  # robot 0 did it then
     world.known[1, 4] = world.known_done[1, 4] = True
     world.done_t[1, 4] = 1.5  # robot 1 saw it gone then
-    world._communicate(np.arange(3))
+    world.communicate(np.arange(3))
     # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
     assert world.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
     assert world.known_done[2, 4]

@@ -4,11 +4,12 @@ import math
 import numpy as np
 import pytest
 
+from halo_vrp.baselines import ortools_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online import OwnRoute, Scenario, SimConfig, simulate
 from halo_vrp.online import central as central_module
-from halo_vrp.online.central import OrtoolsRH, PolishRH, ortools_routes
+from halo_vrp.online.central import OrtoolsRH, PolishRH
 from halo_vrp.online.oracle import oracle_instance, oracle_result
 from halo_vrp.solution import Solution
 
@@ -92,7 +93,7 @@ def test_polish_rh_solve_polishes_and_keeps_fixed_routes():
     fixed = {9: ids[10:12]}
 
     def solve(iterations):
-        out = PolishRH(iterations=iterations)._solve(
+        out = PolishRH(iterations=iterations).solve(
             ids, tasks, robots, starts, depots, fixed, plans
         )
         routes = [np.searchsorted(ids, out[int(r)]) for r in robots]

@@ -35,7 +35,7 @@ def test_share_splits_with_neighbours():
         neighbour_plans=(np.zeros(0, np.int64),),
         neighbour_links=np.zeros((1, 1), bool),
     )
-    mine = HaloOnline(prior=None, idle_help=False).plan(view)
+    mine = view.task_ids[HaloOnline(prior=None).share(view)]
     assert len(np.unique(mine)) == len(mine) and set(mine) <= set(view.task_ids)
     assert 0 < len(mine) < len(view.task_ids)  # the neighbour is predicted to take a share
 
@@ -54,10 +54,11 @@ def test_silent_robot_nearer_to_a_task_takes_it():
     # out of its sight (r = 0.01) the ego cannot count on it
     assert set(local.plan(replace(view, obs_radius=0.01))) == {4, 5, 6}
     # without silent nodes the ego takes everything
-    assert set(HaloOnline(prior=None, silent=False).plan(view)) == {4, 5, 6}
+    alone = replace(view, silent_positions=np.zeros((0, 2)), silent_depots=np.zeros((0, 2)))
+    assert set(local.plan(alone)) == {4, 5, 6}
 
 
-@pytest.mark.parametrize("name", ["halo", "roster", "halo-local", "halo-radio"])
+@pytest.mark.parametrize("name", ["halo", "roster", "halo-local"])
 @pytest.mark.parametrize("hidden", [0.0, 0.5])
 def test_halo_online_completes_every_task(name, hidden):
     cfg = SimConfig(5, 30, hidden=hidden, comm_radius=0.3, seed=3)
@@ -244,9 +245,9 @@ def test_the_groups_split_is_remembered_until_its_pool_gains_a_task(monkeypatch)
     memory["split"] = (memory["split"][0], memory["split"][1][1:], memory["split"][2][1:])
     policy.share(moved)
     assert len(calls) == 2
-    # so does another group, and a policy that does not remember splits does at every call
-    HaloOnline(remember_split=False).share(moved)
-    HaloOnline(remember_split=False).share(moved)
+    # so does another group, and a robot without memory at every call
+    policy.share(replace(moved, memory=None))
+    policy.share(replace(moved, memory=None))
     assert len(calls) == 4
     other = replace(moved, neighbour_ids=np.array([2]))
     policy.share(replace(other, roster=np.concatenate([roster, [[0.5, 0.9]]])))
@@ -328,18 +329,13 @@ def test_guarded_split_never_lengthens_the_groups_longest_route():
 
 
 def test_traced_network_matches_the_eager_one():
-    import math
-
     import torch
 
     from halo_vrp.graph import build_graph
-    from halo_vrp.online.halo import TRACED_MIN_TASKS, _shipped_model, _traced_model
+    from halo_vrp.online.network import TRACED_MIN_TASKS, shipped_model, traced_forward
 
-    # the default network's load-feedback rounds run in numba: it is not traced (runs eagerly)
-    assert _shipped_model("default").config.load_estimate == "hull"
-    assert _traced_model("default") is None
     for name in ("online",):
-        model, traced = _shipped_model(name), _traced_model(name)
+        model, traced = shipped_model(name), traced_forward(name)
         assert traced is not None
         rng = np.random.default_rng(5)
         for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (9, 40), (4, 333)):
@@ -347,27 +343,32 @@ def test_traced_network_matches_the_eager_one():
                 rng.random((1, m, 2)),
                 rng.random((1, m, 2)),
                 rng.random((1, n, 2)),
-                tau=math.inf,
-                r=math.inf,
                 k=model.config.knn,
             )
             with torch.inference_mode():
                 assert torch.equal(traced(g), model(g)), (name, m, n)
 
 
+class _NoRally(HaloOnline):
+    """HALO whose robots wait at their depots in both worlds (no rally point)."""
+
+    def standing_orders(self, roster, centres, num_tasks):
+        return replace(super().standing_orders(roster, centres, num_tasks), rally=None)
+
+
 def test_rally_changes_only_the_ending_without_beacon():
     from halo_vrp.online.world import World
 
     cfg = SimConfig(6, 40, seed=2)
-    a, b = simulate(cfg, HaloOnline(rally=True)), simulate(cfg, HaloOnline(rally=False))
+    a, b = simulate(cfg, HaloOnline()), simulate(cfg, _NoRally())
     for r in (a, b):
         assert r.complete and r.tasks_completed == 40
     # the beacon world waits at the depots either way
     assert (a.makespan, a.completion_time) == (b.makespan, b.completion_time)
     # without it, robots with nothing to do wait together at the centre of the square
-    world = World(cfg, HaloOnline(rally=True), beacon=False, trace=True)
+    world = World(cfg, HaloOnline(), beacon=False, trace=True)
     world.run()
     assert any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)
-    world = World(cfg, HaloOnline(rally=True), beacon=True, trace=True)
+    world = World(cfg, HaloOnline(), beacon=True, trace=True)
     world.run()
     assert not any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)

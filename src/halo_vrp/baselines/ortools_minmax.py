@@ -1,6 +1,7 @@
 """The paper's baseline: OR-Tools' routing solver with a global span cost on route length.
 
-One vehicle per robot, starting at its location and ending at its depot. Arc costs are the
+One vehicle per robot, starting at its location and ending at its depot (offline, and re-solved
+over a receding horizon online: :class:`halo_vrp.online.central.OrtoolsRH`). Arc costs are the
 distances scaled to integers; the distance dimension's global span cost (coefficient 100) makes
 the longest route dominate the objective. Known to leave robots unused on large instances.
 """
@@ -54,6 +55,82 @@ def minmax_model(
     return manager, model
 
 
+def ortools_routes(
+    instance: Instance,
+    time_limit_s: float,
+    solution_limit: int | None = None,
+    span_coefficient: int = 100,
+    fixed: dict[int, np.ndarray] | None = None,
+    free_unused: bool = True,
+    initial: list[np.ndarray] | None = None,
+) -> list[np.ndarray] | None:
+    """Min-max routes of ``instance`` from OR-Tools' routing solver, or ``None`` if none found.
+
+    Parameters
+    ----------
+    instance
+        Robot ``i`` starts at ``instance.robot_starts[i]`` and ends at
+        ``instance.robot_depots[i]``.
+    time_limit_s
+        Wall-time limit of the search.
+    solution_limit
+        Stop after this many solutions (the first one counts); with a generous time limit the
+        result then does not depend on wall time.
+    span_coefficient
+        Weight of the global span (longest route) against the sum of arc costs.
+    fixed
+        ``{robot: task indices}``: routes the search must keep as they are (they still count in
+        the span).
+    free_unused
+        Whether a robot with no task costs nothing (offline: it stays home) rather than its
+        way from its start to its depot (online: it still has to get home).
+    initial
+        Routes (every task in one, ``fixed`` ones as given) to start the local search from
+        instead of the cheapest-arc construction; ignored if OR-Tools rejects them.
+
+    Returns
+    -------
+    list of numpy.ndarray or None
+        ``routes[i]``: robot ``i``'s task indices in visiting order.
+    """
+    n, m = instance.num_tasks, instance.num_robots
+    if n == 0:
+        return [np.zeros(0, np.int64) for _ in range(m)]
+    manager, model = minmax_model(instance, span_coefficient, free_unused)
+    for i, route in (fixed or {}).items():
+        chain = [model.Start(i), *(manager.NodeToIndex(int(t)) for t in route), model.End(i)]
+        for a, b in zip(chain, chain[1:], strict=False):
+            model.solver().Add(model.NextVar(a) == b)
+
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = (
+        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    )
+    params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
+    if solution_limit is not None:
+        params.solution_limit = int(solution_limit)
+    assignment = None
+    if initial is not None:
+        model.CloseModelWithParameters(params)
+        indices = [[manager.NodeToIndex(int(t)) for t in r] for r in initial]
+        start = model.ReadAssignmentFromRoutes(indices, True)
+        if start is not None:
+            assignment = model.SolveFromAssignmentWithParameters(start, params)
+    if assignment is None:
+        assignment = model.SolveWithParameters(params)
+    if assignment is None:
+        return None
+    routes = []
+    for i in range(m):
+        route, index = [], assignment.Value(model.NextVar(model.Start(i)))
+        while not model.IsEnd(index):
+            route.append(manager.IndexToNode(index))
+            index = assignment.Value(model.NextVar(index))
+        routes.append(np.array(route, np.int64))
+    return routes
+
+
 def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> Solution:
     """Solve with OR-Tools: cheapest-arc first solution, then guided local search.
 
@@ -72,29 +149,12 @@ def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0)
         ``method="ortools"``. Raises :class:`HaloError` when OR-Tools finds no solution.
     """
     t_start = time.perf_counter()
-    n, m = instance.num_tasks, instance.num_robots
-    if n == 0:
-        routes = [np.zeros(0, np.int64) for _ in range(m)]
+    if instance.num_tasks == 0:
+        routes = [np.zeros(0, np.int64) for _ in range(instance.num_robots)]
         return Solution(instance, routes, method="ortools", runtime_s=0.0, seed=seed)
-    manager, model = minmax_model(instance)
-
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    params.local_search_metaheuristic = (
-        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-    )
-    params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
-    assignment = model.SolveWithParameters(params)
-    if assignment is None:
+    routes = ortools_routes(instance, time_limit_s)
+    if routes is None:
         raise HaloError(f"OR-Tools found no solution for {instance.name!r} in {time_limit_s} s")
-
-    routes = []
-    for i in range(m):
-        route, index = [], assignment.Value(model.NextVar(model.Start(i)))
-        while not model.IsEnd(index):
-            route.append(manager.IndexToNode(index))
-            index = assignment.Value(model.NextVar(index))
-        routes.append(np.array(route, np.int64))
     return Solution(
         instance,
         routes,

@@ -27,25 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from halo_vrp.errors import HaloError
+from halo_vrp.online.registry import BENCH_DEFAULT, NAMES
 
 FLEETS = ((10, 100), (10, 500), (10, 1000), (50, 1000), (100, 1000))
 HIDDEN = (0.0, 0.25, 0.5)
-# every name the tables know, in column order; the bench runs DEFAULT_POLICIES unless told
-POLICIES = (
-    "halo",
-    "halo-prior",
-    "roster",
-    "halo-local",
-    "halo-radio",
-    "own-route",
-    "greedy",
-    "cbba",
-    "ortools-rh",
-    "polish-rh",
-    "oracle",
-)
-# polish-rh (a central reference beyond the list) runs when named
-DEFAULT_POLICIES = tuple(p for p in POLICIES if p not in ("halo-radio", "polish-rh"))
+# every name the tables know, in column order, and those the bench runs unless told
+POLICIES = NAMES
+DEFAULT_POLICIES = BENCH_DEFAULT
 TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
 # The central OR-Tools receding horizon re-solves at every completion with a 0.2 s limit: about

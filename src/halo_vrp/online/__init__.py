@@ -1,30 +1,45 @@
-"""The online, decentralised setting: a partially observable multi-depot simulator and policies."""
+"""The online, decentralised setting: a partially observable multi-depot simulator and policies.
 
-from halo_vrp.online.cbba import CBBA, auction
-from halo_vrp.online.central import OrtoolsRH
-from halo_vrp.online.config import SimConfig
-from halo_vrp.online.halo import HaloOnline
-from halo_vrp.online.oracle import oracle_result
-from halo_vrp.online.policies import Greedy, OwnRoute, Policy, RobotView, get_policy
-from halo_vrp.online.result import SimResult, Trace
-from halo_vrp.online.simulate import simulate
-from halo_vrp.online.world import Scenario, World
+The names below load on first use, so reading the policy registry (the command line's
+choices) imports neither torch nor OR-Tools.
+"""
 
-__all__ = [
-    "CBBA",
-    "Greedy",
-    "HaloOnline",
-    "OrtoolsRH",
-    "OwnRoute",
-    "Policy",
-    "RobotView",
-    "Scenario",
-    "SimConfig",
-    "SimResult",
-    "Trace",
-    "World",
-    "auction",
-    "get_policy",
-    "oracle_result",
-    "simulate",
-]
+from importlib import import_module
+
+# name -> the module that holds it
+_EXPORTS = {
+    "CBBA": "halo_vrp.online.cbba",
+    "auction": "halo_vrp.online.cbba",
+    "OrtoolsRH": "halo_vrp.online.central",
+    "PolishRH": "halo_vrp.online.central",
+    "SimConfig": "halo_vrp.online.config",
+    "Policy": "halo_vrp.online.contract",
+    "RobotView": "halo_vrp.online.contract",
+    "StandingOrders": "halo_vrp.online.contract",
+    "Greedy": "halo_vrp.online.greedy",
+    "HaloOnline": "halo_vrp.online.halo",
+    "oracle_result": "halo_vrp.online.oracle",
+    "OwnRoute": "halo_vrp.online.own_route",
+    "NAMES": "halo_vrp.online.registry",
+    "PolicyEntry": "halo_vrp.online.registry",
+    "REGISTRY": "halo_vrp.online.registry",
+    "get_policy": "halo_vrp.online.registry",
+    "SimResult": "halo_vrp.online.result",
+    "Trace": "halo_vrp.online.result",
+    "Scenario": "halo_vrp.online.scenario",
+    "simulate": "halo_vrp.online.simulate",
+    "World": "halo_vrp.online.world",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

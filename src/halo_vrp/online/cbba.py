@@ -22,7 +22,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from halo_vrp.online.policies import RobotView
+from halo_vrp.online.contract import Policy, RobotView
 
 
 @nb.njit(cache=True)
@@ -207,7 +207,7 @@ def auction(
 
 
 @dataclass(frozen=True)
-class CBBA:
+class CBBA(Policy):
     """Bundle auction over the ego robot and the robots it hears, on the tasks the ego knows.
 
     The ego robot runs the whole auction for its group (it knows their positions and depots
@@ -228,7 +228,7 @@ class CBBA:
     sticky: bool = True
     name: ClassVar[str] = "cbba"
     uses_neighbours: ClassVar[bool] = True
-    uses_silent: ClassVar[bool] = False
+    stateless: ClassVar[bool] = True
 
     def plan(self, view: RobotView) -> np.ndarray:
         if self.sticky and view.claims is not None:

@@ -7,7 +7,7 @@ outstanding tasks changes, that is, at completions (and when a hidden task appea
 Every robot replanning at one step asks for the same problem, so the policy solves it once
 (cached on time, task ids, robot ids and positions) and hands each robot its own route.
 
-The problem solved is the min-max one of :func:`halo_vrp.baselines.solve_ortools`: one vehicle
+The problem solved is the min-max one of :func:`halo_vrp.baselines.ortools_routes`: one vehicle
 per alive robot, starting where the robot is and ending at its own depot, arc costs the scaled
 distances, and a global span cost on the distance dimension so the longest route dominates. The
 search is ``PATH_CHEAPEST_ARC`` then guided local search, stopped by a short wall-time limit
@@ -24,93 +24,16 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from halo_vrp.baselines.ortools_minmax import minmax_model
+from halo_vrp.baselines.ortools_minmax import ortools_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
-from halo_vrp.online.policies import RobotView
+from halo_vrp.online.contract import Policy, RobotView
 from halo_vrp.solution import route_length
 
 
-def ortools_routes(
-    instance: Instance,
-    time_limit_s: float,
-    solution_limit: int | None = None,
-    span_coefficient: int = 100,
-    fixed: dict[int, np.ndarray] | None = None,
-    free_unused: bool = True,
-    initial: list[np.ndarray] | None = None,
-) -> list[np.ndarray] | None:
-    """Min-max routes of ``instance`` from OR-Tools' routing solver, or ``None`` if none found.
-
-    Parameters
-    ----------
-    instance
-        Robot ``i`` starts at ``instance.robot_starts[i]`` and ends at
-        ``instance.robot_depots[i]``.
-    time_limit_s
-        Wall-time limit of the search.
-    solution_limit
-        Stop after this many solutions (the first one counts); with a generous time limit the
-        result then does not depend on wall time.
-    span_coefficient
-        Weight of the global span (longest route) against the sum of arc costs.
-    fixed
-        ``{robot: task indices}``: routes the search must keep as they are (they still count in
-        the span).
-    free_unused
-        Whether a robot with no task costs nothing (offline: it stays home) rather than its
-        way from its start to its depot (online: it still has to get home).
-    initial
-        Routes (every task in one, ``fixed`` ones as given) to start the local search from
-        instead of the cheapest-arc construction; ignored if OR-Tools rejects them.
-
-    Returns
-    -------
-    list of numpy.ndarray or None
-        ``routes[i]``: robot ``i``'s task indices in visiting order.
-    """
-    n, m = instance.num_tasks, instance.num_robots
-    if n == 0:
-        return [np.zeros(0, np.int64) for _ in range(m)]
-    manager, model = minmax_model(instance, span_coefficient, free_unused)
-    for i, route in (fixed or {}).items():
-        chain = [model.Start(i), *(manager.NodeToIndex(int(t)) for t in route), model.End(i)]
-        for a, b in zip(chain, chain[1:], strict=False):
-            model.solver().Add(model.NextVar(a) == b)
-
-    params = pywrapcp.DefaultRoutingSearchParameters()
-    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
-    params.local_search_metaheuristic = (
-        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-    )
-    params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
-    if solution_limit is not None:
-        params.solution_limit = int(solution_limit)
-    assignment = None
-    if initial is not None:
-        model.CloseModelWithParameters(params)
-        indices = [[manager.NodeToIndex(int(t)) for t in r] for r in initial]
-        start = model.ReadAssignmentFromRoutes(indices, True)
-        if start is not None:
-            assignment = model.SolveFromAssignmentWithParameters(start, params)
-    if assignment is None:
-        assignment = model.SolveWithParameters(params)
-    if assignment is None:
-        return None
-    routes = []
-    for i in range(m):
-        route, index = [], assignment.Value(model.NextVar(model.Start(i)))
-        while not model.IsEnd(index):
-            route.append(manager.IndexToNode(index))
-            index = assignment.Value(model.NextVar(index))
-        routes.append(np.array(route, np.int64))
-    return routes
-
-
 @dataclass
-class OrtoolsRH:
+class OrtoolsRH(Policy):
     """OR-Tools receding horizon: one central min-max solve per replanning step.
 
     The robots are the ego robot and its neighbours (in a central world: every alive robot),
@@ -166,8 +89,6 @@ class OrtoolsRH:
     # robot -> (task ids it was last planned for, the plan it was given)
     _given: dict[int, tuple[frozenset, tuple]] = field(default_factory=dict, init=False, repr=False)
     name: ClassVar[str] = "ortools-rh"
-    uses_neighbours: ClassVar[bool] = False
-    uses_silent: ClassVar[bool] = False
     central: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
@@ -205,7 +126,7 @@ class OrtoolsRH:
                 mine = self._given.get(ego, (None, ()))[1]
                 plans = [np.asarray(mine, np.int64), *current[1:]]
                 plans = {int(r): plans[k] for k, r in enumerate(robots)}
-            self._plans = self._solve(
+            self._plans = self.solve(
                 view.task_ids, view.task_positions, robots[order], positions[order],
                 depots[order], fixed, plans,
             )  # fmt: skip
@@ -238,7 +159,10 @@ class OrtoolsRH:
                 fixed[int(r)] = np.asarray(cur, dtype=np.int64)
         return fixed
 
-    def _solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
+    def solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
+        """Each robot's route (task ids) for one step: ``robots`` (ids, ascending) start at
+        ``positions`` and end at ``depots`` (shape ``(R, 2)``); ``fixed`` robots keep their
+        routes; ``plans`` (robot -> task ids, or ``None``) warm-start the search."""
         # robot i at depot i: one depot row per robot makes ``i mod K`` the identity
         inst = Instance(task_positions, depots, len(robots), starts=positions, name="ortools-rh")
         local = {int(t): k for k, t in enumerate(task_ids)}
@@ -360,7 +284,7 @@ class PolishRH(OrtoolsRH):
             raise HaloError(f"iterations must be non-negative, got {self.iterations}")
         self.warm_start = True  # the polish needs a start; the current plans are it
 
-    def _solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
+    def solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
         from halo_vrp.baselines.polish import polish
         from halo_vrp.solution import Solution
 

@@ -10,7 +10,7 @@ from halo_vrp.errors import HaloError
 
 @dataclass(frozen=True)
 class SimConfig:
-    """One online, decentralised mission (SPEC section 4).
+    """One online, decentralised mission (see the online rules in the docs).
 
     Parameters
     ----------

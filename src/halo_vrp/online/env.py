@@ -1,7 +1,7 @@
 """A PettingZoo ``ParallelEnv`` over the online simulator: each robot may pick its next task.
 
 The environment drives one :class:`~halo_vrp.online.world.World` (policy
-:class:`~halo_vrp.online.policies.OwnRoute`, ending ``config.beacon``) one step at a time. An
+:class:`~halo_vrp.online.own_route.OwnRoute`, ending ``config.beacon``) one step at a time. An
 environment step is the second half of a world step (move, resolve arrivals, test the ending)
 followed by the first half of the next (crashes, sensing, messages, own-route replanning), so
 every observation shows a robot's knowledge at the moment it acts on it::
@@ -23,8 +23,9 @@ from pettingzoo import ParallelEnv
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
-from halo_vrp.online.policies import OwnRoute
-from halo_vrp.online.world import Outcome, World
+from halo_vrp.online.own_route import OwnRoute
+from halo_vrp.online.result import Outcome
+from halo_vrp.online.world import World
 
 
 class HaloParallelEnv(ParallelEnv):
@@ -57,8 +58,10 @@ class HaloParallelEnv(ParallelEnv):
     - ``robot_robot`` ``(R, R)``: the two robots are closer than ``comm_radius``.
     - ``task_task`` ``(T, T)``: column task is one of the ``k`` nearest of row task.
 
-    The masks are those :func:`halo_vrp.graph.build_graph` (the graph the learned allocator
-    reads) builds from these coordinates.
+    ``task_task`` is the task graph :func:`halo_vrp.graph.build_graph` (the graph the learned
+    allocator reads) builds from these coordinates; the other two masks are the radio and sight
+    relations at the mission's radii (that graph, with every robot seeing every task, has them
+    all true).
 
     **Action** of robot ``i``, ``Discrete(T + 1)``:
 
@@ -84,7 +87,7 @@ class HaloParallelEnv(ParallelEnv):
     world
         The :class:`World` of the current episode (``None`` before the first reset).
     outcome
-        The world's :class:`~halo_vrp.online.world.Outcome` once the episode ended, else
+        The world's :class:`~halo_vrp.online.result.Outcome` once the episode ended, else
         ``None``.
     """
 
@@ -192,6 +195,11 @@ class HaloParallelEnv(ParallelEnv):
         rewards = {a: -float(elapsed) for a in live}
         return observations, rewards, terminations, truncations, {a: {} for a in live}
 
+    def choices(self, agent: str) -> np.ndarray:
+        """Task ids of ``agent``'s last observation, in its order: action ``j`` goes to the
+        ``j``-th (shape ``(n,)``, int64, ``n <= max_tasks``)."""
+        return self._choices[agent]
+
     def _apply(self, agent: str, action: int) -> None:
         """Put the chosen task first in the robot's plan; other actions are the no-op."""
         choices = self._choices[agent]
@@ -241,11 +249,11 @@ def _pad(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
 def _adjacency(
     robots: np.ndarray, tasks: np.ndarray, tau: float, r: float, k: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The masks of :func:`halo_vrp.graph.build_graph` for one unpadded graph, in numpy.
+    """The radio, sight and task-graph masks of one unpadded observation, in numpy.
 
-    ``build_graph`` itself costs milliseconds a call in torch on graphs this small, which an
-    environment stepping every robot every ``dt`` cannot afford; the test suite checks the two
-    agree.
+    The task graph is :func:`halo_vrp.graph.build_graph`'s; ``build_graph`` itself costs
+    milliseconds a call in torch on graphs this small, which an environment stepping every robot
+    every ``dt`` cannot afford, and the test suite checks the two agree.
 
     Parameters
     ----------

@@ -1,70 +1,50 @@
 """HALO online: each robot allocates what it knows on board, with no central planner.
 
-Policies:
-
-``halo`` (default): the roster prior (:mod:`halo_vrp.online.prior`) plus the network on the
-local subgraph. Before the mission every robot computes the same split of the square among the
-whole fleet from the published depots: the HALO allocator (the shipped ``default`` network,
-greedy) on a grid of virtual tasks, then a fixed number of min-max polish iterations. A task's
-*holder* is the robot whose plan last held it, as far as the ego robot knows (plans travel in
-messages and are passed on, :attr:`RobotView.claims`), else its owner in the prior: a handover
-sticks after the robots part. Alone, a robot routes the tasks it holds (position -> share ->
-depot), plus others' tasks that lie on its way (cheapest insertion under ``on_the_way``). When
-it hears radio neighbours, its local subgraph is itself, those neighbours and the tasks any of
-them holds; the ``online`` network splits it (SPEC section 4) and the split is kept where it
+``halo``: before the mission every robot computes the same roster prior
+(:mod:`halo_vrp.online.prior`), a split of the square among the whole fleet from the published
+depots. A task's *holder* is the robot whose plan last held it, as far as the ego robot knows
+(plans travel in messages and are passed on, :attr:`RobotView.claims`), else its owner in the
+prior: a handover sticks after the robots part. Alone, a robot routes the tasks it holds
+(position -> share -> depot), plus others' tasks that lie on its way (cheapest insertion under
+``on_the_way``). When it hears radio neighbours, its local subgraph is itself, those neighbours
+and the tasks any of them holds; the ``online`` network splits it and the split is kept where it
 shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else each keeps
-what it holds; the robot remembers that split while it hears the same neighbours and their pool
-gains no task, so the network runs when the group or its work changes, not at every replan. It
-explores only its own part and waits at its depot with nothing to do (without the beacon, at the
-centre of the square: ``rally``). It takes another robot's task only when its own share is empty
-and that holder is overdue (``patience`` times the owner's expected route length has passed) or
-believed crashed (seen stopped away from its depot, or heard of), or, with nothing else it may
-take, when the task is within ``idle_reach`` mean task spacings of it; it explores the others'
-parts only after ``patience`` times the longest expected route (a crashed robot's part at once):
-that is how the tasks of a crashed robot, or of an owner that never learns of them, get done. A
-robot that crashes while waiting at its depot is not spotted; its part waits until it is
-overdue. ``halo-prior`` is the same without the radio split (the prior alone decides),
-``roster`` that with the sweep construction in place of the network, so the network's part stays
-visible.
+what it holds. The robot remembers that split while it hears the same neighbours and their pool
+gains no task, so the network runs when the group or its work changes, not at every replan.
 
-``halo-local`` (and ``halo-radio``, without silent nodes): the ego robot builds its local
-subgraph with the shared graph builder (:func:`halo_vrp.graph.build_graph`) from itself and the
-radio neighbours it hears, runs the ``online`` weights (the default network fine-tuned on local
-views, ``benchmarks/train_online.py``) and routes its own share. A robot seen within ``r`` but
-not heard (a silent node) gets no share through the network (their views differ, so shares get
-lost or doubled); instead the ego robot leaves a task to a silent robot that is nearer to it
-and sees it, a symmetric rule both reach without a message. With no robot node but the ego one
-the allocation is "all mine" (own-route), and a robot whose share is empty takes every known
-outstanding task (``idle_help``), so no task stalls.
+A robot explores only its own part and waits at its depot with nothing to do (without the
+beacon, at the centre of the square, where waiting robots meet and pool what they saw). It
+takes another robot's task only when its own share is empty and that holder is overdue
+(``patience`` times the owner's expected route length has passed) or believed crashed, or,
+with nothing else it may take, when the task is within ``idle_reach`` mean task spacings of
+it; it explores the others' parts only after ``patience`` times the longest expected route (a
+crashed robot's part at once). That is how the tasks of a crashed robot, or of an owner that
+never learns of them, get done. ``roster`` is the same with the sweep-built prior and no
+radio split, so the network's part stays visible.
 
-Measured at (10 robots, 100 tasks, tau 0.05, r 0.3) on tuning seeds 1000-1019 (the bench uses
-0-19), before crash spotting was added: ``roster`` completion / makespan 1.246 / 1.469; with
-the radio split (network) 1.285 / 1.519. Choices inside the prior policies, same seeds:
-helping overdue owners while still busy made hidden 50 % worse (1.845 vs 1.696); patrolling
-one's own part instead of waiting at the depot made both worse (1.513 / 1.697 at hidden 0 /
-50 %); patience 1.0 hurt without faults (1.549) but lowered the makespan with 20 % crashes
-and 30 % loss (2.48 vs 2.75), patience 2.0 raised it (3.54). Session 4, same seeds, hidden 0
-(completion / makespan): ``halo-prior`` 1.248 / 1.495; ``halo`` with the unguarded, transient
-split 1.305 / 1.572, guarded 1.274 / 1.531, guarded with sticky handovers 1.253 / 1.502, and
-with tasks on the way 1.221 / 1.468 (``halo-prior`` with both 1.238 / 1.479); hidden 50 %
-makespan 1.714 for ``halo``, 1.719 for ``halo-prior`` (1.753 before). An on-the-way threshold
-fixed at 0.05 instead of half a task spacing ruined (100, 1000) (completion 0.71 vs 0.42 on
-seed 1000: the parts are small there). Waiting at one's part's centroid when fewer tasks are
-known there than its area share predicts made hidden 50 % worse (1.780 vs 1.753).
+``halo-local``: the ego robot builds its local subgraph from itself and the radio neighbours it
+hears, runs the ``online`` weights and routes its own share. A robot seen within ``r`` but not
+heard (a silent node) gets no share through the network (their views differ, so shares would
+get lost or doubled); instead the ego robot leaves a task to a silent robot that is nearer to
+it and sees it, a symmetric rule both reach without a message. With no robot node but the ego
+one the allocation is "all mine" (own-route), and a robot whose share is empty takes every
+known outstanding task, so no task stalls.
+
+Measured at (10 robots, 100 tasks, tau 0.05, r 0.3) on tuning seeds: helping overdue owners
+while still busy, or patrolling one's own part instead of waiting, made the makespan worse;
+the guard, sticky handovers and tasks on the way each lowered it.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
-from dataclasses import dataclass, field, fields, replace
-from functools import cache
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-import torch
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online.policies import RobotView, StandingOrders
+from halo_vrp.online.contract import Policy, RobotView, StandingOrders
+from halo_vrp.online.network import group_split
 from halo_vrp.online.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router, route_allocation
 
@@ -85,78 +65,11 @@ def _member(robots: np.ndarray, among: np.ndarray, m: int) -> np.ndarray:
     return table[robots]
 
 
-@cache
-def _shipped_model(name: str):
-    from halo_vrp.solve import halo_model
-
-    model = halo_model(name)
-    model.eval()
-    return model
-
-
-TRACED_MIN_TASKS = 2  # the traced network is used from this many tasks on (_traced_model)
-
-
-@cache
-def _traced_model(name: str):
-    """``_shipped_model(name)`` traced by ``torch.jit.trace`` and frozen, or ``None``.
-
-    At batch 1 the network's forward is about 600 small ops, and in eager mode Python dispatch
-    is most of its ~8 ms; the frozen trace runs the same ops in 2.5x less time. The trace
-    records sizes as traced values, so it holds for any robot and task count except where
-    the forward branches on the task count in Python (no task; fewer than the two nearest
-    neighbours of the spacing estimate): it is used from :data:`TRACED_MIN_TASKS` tasks on.
-    It is checked against the eager model on shapes unlike the traced one, and not used on
-    any difference or if tracing fails (some custom checkpoint); a network with ``hull`` or
-    ``own-set`` load feedback (the shipped ``default``), whose rounds run in numba outside any
-    trace, is not traced. Results are bit-identical.
-    """
-    from halo_vrp.graph import GraphBatch, build_graph
-    from halo_vrp.load_rounds import HARD_ESTIMATES
-
-    model = _shipped_model(name)
-    if model.config.load_rounds and model.config.load_estimate in HARD_ESTIMATES:
-        return None  # its rounds run in numba, which a trace would freeze into constants
-    names = [f.name for f in fields(GraphBatch)]
-
-    class _Forward(torch.nn.Module):
-        def __init__(self) -> None:
-            super().__init__()
-            self.net = model
-
-        def forward(self, *tensors):
-            return self.net(GraphBatch(*tensors))
-
-    def graph(m: int, n: int, seed: int):
-        rng = np.random.default_rng(seed)
-        xy = rng.random((3, m + n, 2))
-        return build_graph(xy[None, 0, :m], xy[None, 1, :m], xy[None, 2, m:], k=model.config.knn)
-
-    try:
-        # the trace warns about those Python branches (the check below is what guards them),
-        # and torch 2.13 calls tracing deprecated (were it gone, the eager model runs)
-        with torch.inference_mode(), warnings.catch_warnings():
-            warnings.simplefilter("ignore", torch.jit.TracerWarning)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            sample = graph(3, 24, 0)
-            traced = torch.jit.trace(
-                _Forward().eval(), tuple(getattr(sample, k) for k in names), check_trace=False
-            )
-            traced = torch.jit.freeze(traced.eval())
-            for m, n, seed in ((2, TRACED_MIN_TASKS, 1), (7, 150, 2)):
-                g = graph(m, n, seed)
-                if not torch.equal(traced(*(getattr(g, k) for k in names)), model(g)):
-                    return None
-    except Exception:  # noqa: BLE001 - any failure to trace just means the eager model
-        return None
-    return lambda g: traced(*(getattr(g, k) for k in names))
-
-
 PRIORS = ("halo", "sweep")
 
 
 @dataclass(frozen=True)
-class HaloOnline:
+class HaloOnline(Policy):
     """The HALO online policies (module docstring).
 
     Parameters
@@ -164,57 +77,34 @@ class HaloOnline:
     prior
         Construction of the roster prior (``"halo"``: the policy ``halo``; ``"sweep"``: the
         policy ``roster``), or ``None`` for the local-subgraph network (``halo-local``).
-    silent
-        Without a prior: defer to the robots seen within ``r`` but not heard (``halo-local``);
-        ``False``: radio neighbours only (``halo-radio``).
     weights
-        Without a prior: shipped weights by name (``"online"``, ``"default"``, ``"paper"``) or
-        a checkpoint path.
+        The network splitting a radio group's tasks: shipped weights by name (``"online"``,
+        ``"default"``, ``"paper"``) or a checkpoint path.
     patience
         With a prior: an owner is overdue after ``patience`` times its expected route length,
         and a robot explores beyond its own part after ``patience`` times the longest one.
     radio_split
         With a prior: the network splits the radio group's tasks (``halo``); ``False``: the
-        prior alone (``halo-prior``).
-    split_guard
-        Keep the network's split only where it shortens the group's longest known route
-        (:meth:`guarded_split`); ``False``: always keep it.
+        prior alone decides (``roster``).
     on_the_way
         With a prior: the robot also takes tasks held by others whose cheapest insertion into
         its route costs less than this many mean task spacings ``1 / sqrt(N)`` (they lie on
         its way); 0 turns it off.
-    idle_help
-        Without a prior: a robot with an empty share routes every known outstanding task.
     idle_reach
         With a prior: a robot with nothing it may take (its own share empty, no holder overdue)
         takes the known tasks closer to it than this many mean task spacings ``1 / sqrt(N)``;
         0 turns it off.
-    remember_split
-        With a prior and the radio split: keep the group's split while the group stays the
-        same and its pool gains no task (:meth:`_group_split`); ``False``: split at every
-        replan.
-    rally
-        With a prior, in a world without the beacon (the local rule): a robot with nothing to
-        do waits at the centre of the square instead of at its depot. The robots part the
-        square, so alone each would have to sweep all of it to learn that the mission is over;
-        waiting together they pool what each saw of its own part. With the beacon they wait at
-        their depots (``False``: in both worlds).
     router
         Routes the ego robot's share; the numba router without kicks by default (replans are
         frequent and small).
     """
 
     prior: str | None = "halo"
-    silent: bool = True
     weights: str = "online"
     patience: float = 1.3
     radio_split: bool = True
-    split_guard: bool = True
     on_the_way: float = 0.5
-    idle_help: bool = True
     idle_reach: float = 1.0
-    remember_split: bool = True
-    rally: bool = True
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
 
     def __post_init__(self) -> None:
@@ -225,11 +115,13 @@ class HaloOnline:
 
     @property
     def name(self) -> str:
-        if self.prior == "sweep":
+        if self.prior is None:
+            return "halo-local"
+        if (self.prior, self.radio_split) == ("halo", True):
+            return "halo"
+        if (self.prior, self.radio_split) == ("sweep", False):
             return "roster"
-        if self.prior == "halo":
-            return "halo" if self.radio_split else "halo-prior"
-        return "halo-local" if self.silent else "halo-radio"
+        return f"halo(prior={self.prior}, radio_split={self.radio_split})"
 
     @property
     def uses_neighbours(self) -> bool:
@@ -237,7 +129,12 @@ class HaloOnline:
 
     @property
     def uses_silent(self) -> bool:
-        return self.prior is None and self.silent
+        return self.prior is None
+
+    @property
+    def stateless(self) -> bool:
+        # the caches (weights, priors) are keyed by their inputs; another router may keep state
+        return type(self.router) is NumbaRouter
 
     def warm_up(self) -> None:
         """Load the weights and compile the router before any replan is timed."""
@@ -268,24 +165,9 @@ class HaloOnline:
     def network_split(self, view: RobotView) -> np.ndarray:
         """The network's allocation of the view's tasks, shape ``(k,)``: 0 is the ego robot,
         ``1 + j`` its neighbour ``j``."""
-        from halo_vrp.graph import build_graph
-
-        model = _shipped_model(self.weights)
-        robots = np.concatenate([view.position[None], view.neighbour_positions])
-        depots = np.concatenate([view.depot[None], view.neighbour_depots])
-        with torch.inference_mode():
-            # infinite radii: inside the radio group every robot knows every task
-            g = build_graph(
-                robots[None],
-                depots[None],
-                view.task_positions[None],
-                tau=math.inf,
-                r=math.inf,
-                k=model.config.knn,
-            )
-            traced = _traced_model(self.weights) if len(view.task_ids) >= TRACED_MIN_TASKS else None
-            logp = model(g) if traced is None else traced(g)
-            return logp[0].argmax(-1).numpy()  # (k,): robot index in the group
+        starts = np.concatenate([view.position[None], view.neighbour_positions])
+        ends = np.concatenate([view.depot[None], view.neighbour_depots])
+        return group_split(self.weights, starts, ends, view.task_positions)
 
     def guarded_split(self, view: RobotView, holder: np.ndarray) -> np.ndarray:
         """The network's split of the radio group's tasks if it shortens the group's longest
@@ -316,14 +198,14 @@ class HaloOnline:
         """The robot each task of ``pool`` (indices into the view's tasks) goes to in the radio
         group ``group`` (robot ids, the ego robot first), shape ``(p,)``.
 
-        With ``remember_split`` the split is decided when the group or its pool changes and
-        remembered (``view.memory``) while the same group stays together and its pool only
-        loses tasks (done ones): the robots have moved since, but the split they agreed on
-        stands, as a handover sticks. Measured at (100 robots, 1000 tasks), about half the
-        network calls of a run came with the group and pool of the robot's previous one.
+        The split is decided when the group or its pool changes and remembered (``view.memory``)
+        while the same group stays together and its pool only loses tasks (done ones): the robots
+        have moved since, but the split they agreed on stands, as a handover sticks. Measured at
+        (100 robots, 1000 tasks), about half the network calls of a run came with the group and pool
+        of the robot's previous one.
         """
         ids = view.task_ids[pool]
-        memory = view.memory if self.remember_split else None
+        memory = view.memory
         if memory is not None:
             past = memory.get("split")
             if past is not None and np.array_equal(past[0], group):
@@ -331,8 +213,7 @@ class HaloOnline:
                 if (past[1][at] == ids).all():
                     return past[2][at]
         local = _restrict(view, pool)
-        split = self.guarded_split(local, holder) if self.split_guard else self.network_split(local)
-        to = group[split]
+        to = group[self.guarded_split(local, holder)]
         if memory is not None:
             memory["split"] = (group, ids, to)  # ids ascending: view.task_ids are
         return to
@@ -346,7 +227,8 @@ class HaloOnline:
         prior = roster_prior(roster, num_tasks, self.prior)
         cells = prior.owners(centres)[None] == np.arange(len(roster))[:, None]
         due = self.patience * prior.lengths
-        rally = np.array([0.5, 0.5]) if self.rally else None
+        # without the beacon, robots with nothing to do wait together here (module docstring)
+        rally = np.array([0.5, 0.5])
         return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due), rally)
 
     def share(self, view: RobotView) -> np.ndarray:
@@ -362,10 +244,10 @@ class HaloOnline:
             crashed = _member(holder, view.crashed, len(view.roster))
             free = (self.patience * prior.lengths[holder] <= view.time) | crashed
             if self.radio_split and len(view.neighbour_ids):
-                # the local subgraph: the ego robot, the neighbours it hears, and the tasks any
-                # of them holds (or a crashed robot held); the network splits it (SPEC
-                # section 4). Overdue outsiders' tasks stay out: late in a mission every owner
-                # is overdue, and pooling them all pulls the group across the square.
+                # the local subgraph: the ego robot, the neighbours it hears, and the tasks any of
+                # them holds (or a crashed robot held); the network splits it. Overdue outsiders'
+                # tasks stay out: late in a mission every owner is overdue, and pooling them all
+                # pulls the group across the square.
                 group = np.concatenate([[view.robot], view.neighbour_ids])
                 in_group = _member(holder, group, len(view.roster))
                 pool = np.flatnonzero(in_group | crashed)
@@ -375,7 +257,7 @@ class HaloOnline:
                 return mine if len(mine) else np.flatnonzero(free & ~in_group)
             return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
         mine = self.network_share(view)
-        if not self.silent or len(view.silent_positions) == 0 or len(mine) == 0:
+        if len(view.silent_positions) == 0 or len(mine) == 0:
             return mine
         pts = view.task_positions[mine]  # (j, 2)
         own = np.hypot(*(pts - view.position).T)  # (j,)
@@ -395,7 +277,7 @@ class HaloOnline:
 
     def plan(self, view: RobotView) -> np.ndarray:
         mine = self.share(view)
-        if len(mine) == 0 and self.idle_help and self.prior is None:
+        if len(mine) == 0 and self.prior is None:  # idle: help with everything it knows
             mine = np.arange(len(view.task_ids))
         if len(mine) == 0 and self.prior is not None and self.idle_reach > 0:
             # idle: the known tasks close by are cheap to do, and their holder may be far off

@@ -1,7 +1,7 @@
 """The roster prior: a split of the square among the whole fleet, agreed without a message.
 
-Before the mission every robot holds the fleet's roster (each robot's depot, SPEC section 4: a
-robot's depot is its published home), the mission's task count ``N``, and knows that tasks are
+Before the mission every robot holds the fleet's roster (each robot's depot: a robot's depot
+is its published home), the mission's task count ``N``, and knows that tasks are
 spread uniformly. From these alone each robot solves the same offline min-max problem: ``G x G``
 virtual tasks on a regular grid, every robot at its depot, solved by a construction (the HALO
 allocator, greedy, or the sweep) and a fixed number of min-max polish iterations (a count, not
@@ -10,12 +10,10 @@ whose route holds the virtual task nearest to it, and each robot's virtual route
 to ``N`` tasks, says when the fleet expects it to be done.
 
 This is the coordination a radio cannot give at ``tau = 0.05``: two robots that never meet still
-agree on who owns a task, because they computed the same table. A development check at
-(10 robots, 100 tasks, 10 seeds), routing each robot's real tasks, all known, by the split:
-1.29 with the sweep-built split (polished for 0.2 s), 1.54 with the network alone on the grid,
-1.57 with the network on the real tasks, 0.996-1.06 for the polished oracle. The polish does
-most of the work; :mod:`halo_vrp.online.halo` reports the network-built and the sweep-built
-priors side by side (policies ``halo`` and ``roster``).
+agree on who owns a task, because they computed the same table. The polish does most of the
+work (at 10 robots and 100 tasks, routing the real tasks by the split: 1.29 sweep-built and
+polished, 1.54 with the network alone); the policies ``halo`` and ``roster`` report the
+network-built and the sweep-built priors side by side.
 """
 
 from __future__ import annotations
@@ -81,11 +79,10 @@ def roster_prior(
 ) -> RosterPrior:
     """The roster prior of a fleet at ``depots`` (shape ``(M, 2)``) for ``num_tasks`` tasks.
 
-    ``method``: the offline construction (``"halo"``: the shipped default network without its
-    load-feedback rounds, greedy: the online results were measured with it and the rounds,
-    added later, were not; ``"sweep"``); ``iterations``: min-max polish iterations after it
-    (a count, not a time, so every robot gets the same bits). Cached: in the simulator every
-    robot computes the same.
+    ``method``: the offline construction (``"halo"``: the shipped default network, greedy and
+    without load rounds, as the online results were measured; ``"sweep"``); ``iterations``:
+    min-max polish iterations after it (a count, not a time, so every robot gets the same
+    bits). Cached: in the simulator every robot computes the same.
     """
     depots = np.ascontiguousarray(depots, dtype=np.float64)
     if depots.ndim != 2 or depots.shape[1] != 2 or len(depots) == 0:
@@ -109,11 +106,10 @@ def _prior(
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
     instance = Instance(grid, depots, m)
     if method == "halo":
-        from halo_vrp.model import with_load_feedback
         from halo_vrp.policy import allocate
         from halo_vrp.solve import halo_model
 
-        solution = allocate(with_load_feedback(halo_model("default"), 0, 0.0), instance)
+        solution = allocate(halo_model("default"), instance, load_rounds=0)
     else:
         solution = METHODS[method](instance, SolveOptions())
     if iterations > 0:

@@ -86,9 +86,28 @@ def _clean(value: float) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
+@dataclass
+class Outcome:
+    """What one world measured; :func:`halo_vrp.online.simulate` turns two into a result."""
+
+    end_time: float
+    completion_time: float
+    status: str
+    tasks_completed: int
+    distance: np.ndarray
+    replan_ms: list[float]
+    messages: int
+    messages_delivered: int
+    duplicate_arrivals: int
+    targets_taken_by_others: int
+    waypoints: list[list[tuple[float, float, float]]] | None
+    completions: list[tuple[int, int, float, float, float]] = field(default_factory=list)
+    frames: list[dict] | None = None
+
+
 @dataclass(frozen=True)
 class SimResult:
-    """The measures of one online run (SPEC section 4); times in distance units.
+    """The measures of one online run; times in distance units.
 
     Attributes
     ----------

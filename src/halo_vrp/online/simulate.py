@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from halo_vrp.online.config import SimConfig
-from halo_vrp.online.policies import Greedy, OwnRoute, Policy, get_policy
-from halo_vrp.online.result import SimResult, Trace
-from halo_vrp.online.world import Outcome, Scenario, World
+from halo_vrp.online.contract import Policy
+from halo_vrp.online.registry import get_policy
+from halo_vrp.online.result import Outcome, SimResult, Trace
+from halo_vrp.online.scenario import Scenario
+from halo_vrp.online.world import World
 
 
 def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) -> SimResult:
@@ -16,27 +18,27 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
     The two endings (see :mod:`halo_vrp.online.world`) are two worlds over the same scenario
     (depots, tasks, crashes, message-loss stream); they agree until their endings part (a robot
     goes home by the local rule, or waits at a rally point where the beacon world's robot waits
-    at its depot), so for the shipped stateless policies without a trace that shared prefix is
-    simulated once (:func:`_run_forked`). ``makespan`` and ``completion_time`` come from the
-    beacon world, ``makespan_local`` and ``completion_time_local`` from the other; every other
-    measure, and the trace, from the world ``config.beacon`` names.
+    at its depot), so for a :attr:`~halo_vrp.online.contract.Policy.stateless` policy without a
+    trace that shared prefix is simulated once (:func:`_run_forked`). ``makespan`` and
+    ``completion_time`` come from the beacon world, ``makespan_local`` and
+    ``completion_time_local`` from the other; every other measure, and the trace, from the world
+    ``config.beacon`` names.
 
     Parameters
     ----------
     config
         The mission.
     policy
-        A :class:`~halo_vrp.online.policies.Policy` or a registered name.
+        A :class:`~halo_vrp.online.contract.Policy` or a registered name
+        (:mod:`halo_vrp.online.registry`).
     trace
         Keep waypoints and completions (see :class:`~halo_vrp.online.result.Trace`).
     """
     if isinstance(policy, str):
         policy = get_policy(policy)
-    warm_up = getattr(policy, "warm_up", None)
-    if warm_up is not None:
-        warm_up()
+    policy.warm_up()
     scenario = Scenario.sample(config)
-    if trace or not _stateless(policy):
+    if trace or not policy.stateless:
         with_beacon = World(
             config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
         ).run()
@@ -69,22 +71,6 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
         if trace
         else None,
     )
-
-
-def _stateless(policy: Policy) -> bool:
-    """Whether ``policy``'s plans depend only on the view: then a world may be forked.
-
-    The shipped decentralised policies are frozen dataclasses whose only caches are keyed by
-    their inputs (weights, roster priors); a policy that keeps state between calls (OR-Tools'
-    receding horizon, or one this module does not know) sees both worlds' calls, in order.
-    """
-    from halo_vrp.online.cbba import CBBA
-    from halo_vrp.online.halo import HaloOnline
-    from halo_vrp.routing import NumbaRouter
-
-    if type(policy) not in (Greedy, OwnRoute, CBBA, HaloOnline):
-        return False
-    return type(getattr(policy, "router", NumbaRouter())) is NumbaRouter
 
 
 def _run_forked(config: SimConfig, policy: Policy, scenario: Scenario) -> tuple[Outcome, Outcome]:
