@@ -12,4 +12,4 @@ from halo_vrp.solution import Solution
 from halo_vrp.solve import solve
 
 __all__ = ["HaloError", "Instance", "Solution", "generate", "read", "solve"]
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the one place the version is written (pyproject reads it)
