@@ -94,7 +94,7 @@ def test_same_seed_same_answer():
 
 def test_time_limited_polish_stops_with_a_valid_no_worse_solution():
     # only a time budget, no iteration cap: the call must end by itself (how fast is measured
-    # by benchmarks/baselines.py, not here)
+    # by the offline benchmark suites, not here)
     start = solve_sweep(generate(200, 5, seed=12))
     polished = polish(start, time_limit_s=0.3)
     polished.validate()

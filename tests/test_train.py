@@ -96,21 +96,14 @@ def test_recipes_are_the_shipped_training_runs():
         TrainConfig.named("huge")
 
 
-def test_init_from_a_recipe_trains_it_first(tmp_path):
-    cfg = TrainConfig.quick("online", steps=5, val_every=5, ckpt_every=5)
+def test_init_from_a_recipe_trains_it_first(tmp_path, monkeypatch):
+    from halo_vrp.train import RECIPES
+
+    # the quick online recipe starts from a quick base run, trained into OUT/online-base first
     first = TrainConfig.quick("online-base", steps=5, val_every=5, ckpt_every=5)
-    from dataclasses import replace
-
-    import halo_vrp.train.trainer as trainer
-
-    # the quick recipe starts from the quick base run, trained into OUT/online-base first
-    quick_recipes = {**trainer.RECIPES, "online-base": first}
-    old = trainer.RECIPES
-    trainer.RECIPES = quick_recipes
-    try:
-        train(replace(cfg, init="online-base"), tmp_path)
-    finally:
-        trainer.RECIPES = old
+    monkeypatch.setitem(RECIPES, "online-base", first)
+    cfg = TrainConfig.quick("online", steps=5, val_every=5, ckpt_every=5, init="online-base")
+    train(cfg, tmp_path)
     assert (tmp_path / "online-base" / "best.pt").is_file()
     assert (tmp_path / "final.pt").is_file()
     with pytest.raises(HaloError, match="not a 'default' network"):

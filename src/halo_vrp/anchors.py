@@ -95,10 +95,7 @@ def _task_neighbours(g: GraphBatch, k: int) -> tuple[torch.Tensor, torch.Tensor]
 
 
 def task_spacing(g: GraphBatch) -> torch.Tensor:
-    """Mean distance of each task to its two nearest tasks, shape ``(B, N)``, 0 for padding.
-
-    """
+    """Mean distance of each task to its two nearest tasks, shape ``(B, N)``, 0 for padding."""
     near = _task_neighbours(g, 2)[0]  # (B, N, <=2)
     spacing = torch.where(near.isfinite(), near, 0.0).sum(-1) / near.isfinite().sum(-1).clamp(min=1)
     return torch.where(g.task_mask, spacing, 0.0)
-

@@ -104,7 +104,7 @@ class Instance:
         return side if side > 0 else 1.0
 
     def lower_bound(self) -> float:
-        """``max_j min_i |l_i - t_j| + |t_j - d_i|`` (SPEC section 1): no route can beat it."""
+        """``max_j min_i |l_i - t_j| + |t_j - d_i|``: no route can beat it."""
         if self.num_tasks == 0:
             return 0.0
         starts, ends = self.robot_starts, self.robot_depots

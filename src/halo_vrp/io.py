@@ -146,7 +146,7 @@ def write_npz(path: str | Path, instances: list[Instance]) -> None:
 
 
 def write_json(path: str | Path, solution: Solution) -> None:
-    """The solve JSON of SPEC section 2."""
+    """The solve JSON (docs: file formats)."""
     Path(path).write_text(json.dumps(solution.to_dict(), indent=2) + "\n")
 
 

@@ -87,4 +87,3 @@ class DenseGAT(nn.Module):
         alpha = _masked_softmax(e, adj[..., None], dim=2)
         out = torch.einsum("bdsh,bshc->bdhc", alpha, xs).reshape(b, nd, self.h * self.c)
         return out + self.bias
-

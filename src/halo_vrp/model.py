@@ -17,8 +17,8 @@ Forward pass (the seed paper's Methods section)::
     u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
     log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
 
-Two named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
-``default`` changes it where the ablation (docs: the model) showed it falls short. With one
+Named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
+``default`` changes it where measurements (docs: design decisions) showed it falls short. With one
 depot the paper's robots are identical inputs and its policy is exactly uniform; the default
 gives each robot an anchor angle (:mod:`halo_vrp.anchors`, the symmetry breaker), per-instance
 relative features, dynamic multi-head attention, an attention robot-robot channel, two layers,

@@ -13,7 +13,7 @@ from halo_vrp.instance import Instance
 def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
     """Length of the path ``start -> points[0] -> ... -> points[-1] -> end``.
 
-    An empty route has length 0 (the robot stays home), as SPEC section 1 says.
+    An empty route has length 0 (the robot stays home).
     """
     if len(points) == 0:
         return 0.0
@@ -75,7 +75,7 @@ class Solution:
             raise HaloError(f"task {int(np.argmax(counts))} is in {int(counts.max())} routes")
 
     def to_dict(self) -> dict:
-        """The solve JSON of SPEC section 2 (node ids of the input file, depots left out)."""
+        """The solve JSON (node ids of the input file, depots left out; docs: file formats)."""
         lengths = self.route_lengths()
         return {
             "instance": self.instance.name,

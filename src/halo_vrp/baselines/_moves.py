@@ -6,7 +6,7 @@ The state is a set of arrays shared by every function here (all node indices are
 - ``seq``: ``(M, N + 2)``: route ``r`` is ``seq[r, 0 .. size[r] + 1]``, its start and end node
   bracketing its tasks at positions ``1 .. size[r]``.
 - ``size``: ``(M,)``; ``cum``: ``(M, N + 2)``, path length from the start to each position;
-  ``length``: ``(M,)``, the route length (0 for an empty route, as SPEC section 1 says, even when
+  ``length``: ``(M,)``, the route length (0 for an empty route: the robot stays home, even when
   start and end differ; ``cum[r, size[r] + 1]`` is always the start-to-end path length);
   ``route_of``, ``pos``: ``(N,)``, where each task is (``-1`` while removed).
 - ``touched``: ``(M,)`` bool, set on every route a move changes, so callers copy only those.

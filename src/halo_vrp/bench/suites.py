@@ -25,7 +25,7 @@ class Setting:
     references: dict[str, float] = field(default_factory=dict)
 
 
-# GaS paper, Table 1, on the seed-3333 set (README of benchmarks/eqt_seed3333): (n incl. depot, m).
+# GaS paper, Table 1, on the seed-3333 set (as the set's README gives them): (n incl. depot, m).
 SEED3333_REFERENCES = {
     (50, 2): {"LKH3 600s": 3.1517, "GaS x128": 3.1918},
     (50, 3): {"LKH3 600s": 2.4338, "GaS x128": 2.4598},
@@ -38,7 +38,7 @@ SEED3333_REFERENCES = {
 }
 # Seed paper, Table I (HALO's own row), centre depot, 10 robots.
 PAPER_REFERENCES = {50: 1.65, 100: 1.92, 600: 3.62, 800: 4.08, 1000: 4.57}
-# Best known min-max values (benchmarks/mtsplib/README.md).
+# Best known min-max values (as the mTSPLib set's README gives them).
 MTSPLIB_BEST = {
     "eil51": {2: 222.73, 3: 159.57, 5: 118.13, 7: 112.07},
     "berlin52": {2: 4110.21, 3: 3149.82, 5: 2440.92, 7: 2440.92},

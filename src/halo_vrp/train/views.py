@@ -1,4 +1,4 @@
-"""Training instances shaped like the online planner's local views (SPEC section 4).
+"""Training instances shaped like the online planner's local views.
 
 Online, a robot allocates the tasks it knows among the few robots around it, which stand
 somewhere in the square away from their depots, while the offline curriculum only shows robots
