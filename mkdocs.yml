@@ -1,0 +1,56 @@
+site_name: halo-vrp
+site_description: Min-max multi-robot routing with the HALO allocator, offline and online
+repo_name: halo-vrp
+docs_dir: docs
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - File formats: formats.md
+  - Offline methods: offline.md
+  - The network and its training: model.md
+  - The online setting: online.md
+  - Benchmarks: benchmarks.md
+  - Design decisions: design.md
+  - API reference: api.md
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            docstring_options:
+              ignore_init_summary: true
+              warn_unknown_params: false
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            filters: ["!^_"]
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
+            heading_level: 2
