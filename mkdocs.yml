@@ -3,6 +3,11 @@ site_description: Min-max multi-robot routing with the HALO allocator, offline a
 repo_name: halo-vrp
 docs_dir: docs
 strict: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
 
 theme:
   name: material
