@@ -32,8 +32,6 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
-  - pymdownx.arithmatex:
-      generic: true
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: true
