@@ -134,6 +134,40 @@ def test_invalid_config(kwargs):
 def test_unknown_policy():
     with pytest.raises(HaloError):
         get_policy("nope")
+    with pytest.raises(HaloError, match="reference"):
+        get_policy("oracle")  # a name the CLI and the bench accept, not a policy
+
+
+def test_registry_names_build_their_policy():
+    from halo_vrp.online.registry import BENCH_DEFAULT, NAMES, REGISTRY
+
+    assert NAMES == (
+        "halo", "roster", "halo-local", "own-route", "greedy", "cbba", "ortools-rh",
+        "polish-rh", "oracle",
+    )  # fmt: skip
+    assert BENCH_DEFAULT == tuple(n for n in NAMES if n != "polish-rh")
+    for name in NAMES[:-1]:
+        assert get_policy(name).name == name and REGISTRY[name].summary
+        assert get_policy(name) is not get_policy(name)  # a new one each time
+
+
+def test_a_policy_needs_only_plan():
+    from halo_vrp.online import Policy
+
+    class Nearest(Policy):
+        name = "nearest"
+
+        def plan(self, view):
+            return Greedy().plan(view)
+
+    # the base class's hooks: no warm-up, no standing orders, not forked (stateless False)
+    def comparable(result):  # all but the clock's replanning times
+        d = result.to_dict()
+        return {k: v for k, v in d.items() if not k.startswith("replan_ms")}
+
+    cfg = SimConfig(**SMALL, seed=2)
+    a, b = simulate(cfg, Nearest()), simulate(cfg, Greedy())
+    assert a.complete and comparable(a) == comparable(b)
 
 
 def test_policies_plan_known_tasks():

@@ -15,6 +15,17 @@ from halo_vrp.online.result import Outcome
 class MissionEnd:
     """Going home, the local rule's proof and the world's outcome (module docstring)."""
 
+    def _init_ending(self, m: int) -> None:
+        """No robot of ``m`` on its way home yet."""
+        self.going_home = np.zeros(m, dtype=bool)
+        self.at_home = np.zeros(m, dtype=bool)
+        self.home_time = np.zeros(m)
+        # set when the endings first part: a robot goes home by the local rule, or waits at the
+        # rally point where the beacon world's robot would wait at its depot (StandingOrders);
+        # until then both worlds agree
+        self.endings_parted = False
+        self._news_before, self._idle_steps = 0, 0  # news at the step's start; steps idle at home
+
     def _idle(self, i: int) -> None:
         """Robot ``i`` knows no outstanding task: it drops its plan, and by the local rule goes
         home when it knows the mission over; else it explores (a finished sweep restarts)."""

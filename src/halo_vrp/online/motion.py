@@ -60,6 +60,16 @@ def track_length(points: list[tuple[float, float, float]]) -> float:
 class Motion:
     """Travel, exploration and arrivals (module docstring); a part of the world."""
 
+    def _init_motion(self, m: int, trace: bool) -> None:
+        """``m`` robots at their depots with no plan; ``trace``: record tracks and completions."""
+        self.pos = self.depots.copy()
+        self.plans: list[list[int]] = [[] for _ in range(m)]
+        self.distance = np.zeros(m)
+        self.duplicates = 0
+        self.trace = trace
+        self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
+        self.completions: list[tuple[int, int, float, float, float]] = []
+
     def _move(self, i: int, arrivals: list[tuple[float, int, int]]) -> list[tuple]:
         """Robot ``i`` travels for one step; appends its arrivals ``(t, i, task)`` to
         ``arrivals`` and returns its track over the step."""

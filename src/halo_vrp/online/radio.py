@@ -79,6 +79,14 @@ def _exchange(
 class Radio:
     """Messages and knowledge exchange (module docstring); a part of the world."""
 
+    def _init_radio(self, m: int) -> None:
+        """No message yet among ``m`` robots."""
+        # message loss has its own stream so both endings share the scenario's draws
+        self.msg_rng = np.random.default_rng([self.config.seed, 1])
+        self.messages = self.delivered = 0
+        self.sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan
+        self.heard: list[list[int]] = [[] for _ in range(m)]  # this step's senders, per robot
+
     def communicate(self, alive: np.ndarray) -> list[list[int]]:
         """Alive robots (shape ``(a,)``) exchange messages; returns, per robot (length ``M``),
         the robots whose message reached it."""

@@ -20,6 +20,25 @@ from halo_vrp.online.scenario import ACTIVE, DONE
 class Sensing:
     """Sensing and news (module docstring); a part of :class:`~halo_vrp.online.world.World`."""
 
+    def _init_sensing(self, m: int, n: int) -> None:
+        """The fleet's knowledge of ``m`` robots and ``n`` tasks, before anyone looked."""
+        self.task_tree = cKDTree(self.tasks)
+        self.known = np.zeros((m, n), dtype=bool)
+        self.known_done = np.zeros((m, n), dtype=bool)
+        self.coverage = np.full((m, len(self.grid)), -np.inf)
+        self.sweep_start = np.zeros(m)
+        # what the local rule's proof reads (proof_start): done_t[i, j] bounds when task j was
+        # done as far as robot i knows (its doer's time, carried by messages, else when a robot
+        # saw it gone), crash_t[i] is when i last learned of a crash
+        self.done_t = np.full((m, n), np.inf)
+        self.crash_t = np.zeros(m)
+        # robots i believes crashed: seen standing still, away from their depot, two steps running
+        self.known_crashed = np.zeros((m, m), dtype=bool)
+        self.last_seen = np.full((m, m), -np.inf)  # when i last saw j
+        self.seen_pos = np.zeros((m, m, 2))  # where
+        self.news = 0  # robots' learning events (each robot's sweep restarts with news)
+        self.taken = 0  # targets a robot learned done by another robot (or found done)
+
     def note_news(self, i: int, t: float) -> None:
         """Robot ``i`` learned something at ``t``: its sweep restarts and the news count grows."""
         self.sweep_start[i] = t

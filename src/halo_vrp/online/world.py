@@ -91,60 +91,33 @@ class World(Sensing, Radio, Motion, MissionEnd):
         sc = scenario or Scenario.sample(config)
         m, n = config.num_robots, config.num_tasks
         self.depots, self.tasks, self.crash_times = sc.depots, sc.tasks, sc.crash_times
-        self.task_tree = cKDTree(self.tasks)
         self.grid = CoverageGrid(config.obs_radius)
-        # message loss has its own stream so both endings share the scenario's draws
-        self.msg_rng = np.random.default_rng([config.seed, 1])
+        # the world's truth
+        self.t = 0.0
         self.status = np.full(n, HIDDEN, dtype=np.int8)
         self.status[: config.num_initial] = ACTIVE
         self.next_hidden = config.num_initial
         self.done_by = np.full(n, -1, dtype=np.int64)
+        self.done_time = np.full(n, np.inf)  # when each task was done
         self.completed = 0
         self.last_completion = 0.0
-        self.t = 0.0
-        self.pos = self.depots.copy()
         self.alive = self.crash_times > 0.0
-        self.known = np.zeros((m, n), dtype=bool)
-        self.known_done = np.zeros((m, n), dtype=bool)
+        self._alive = np.flatnonzero(self.alive)
+        # each part's own state
+        self._init_sensing(m, n)
+        self._init_radio(m)
+        self._init_motion(m, trace)
+        self._init_ending(m)
+        # planning: the tasks each robot's plan was made for, its claims, its memory
         self.planned_for = np.zeros((m, n), dtype=bool)
         # who robot i last heard had a task in its plan, and when: plans are claims, the newest
         # one known wins, and messages carry them on (RobotView.claims)
         self.claim_by = np.full((m, n), -1, dtype=np.int64)
         self.claim_t = np.full((m, n), -np.inf)
         self.memory: list[dict] = [{} for _ in range(m)]  # each robot's (RobotView.memory)
-        self.coverage = np.full((m, len(self.grid)), -np.inf)
-        self.sweep_start = np.zeros(m)
-        # what the local rule's proof reads (proof_start): done_t[i, j] bounds when task j was
-        # done as far as robot i knows (its doer's time, carried by messages, else when a robot
-        # saw it gone), crash_t[i] is when i last learned of a crash
-        self.done_t = np.full((m, n), np.inf)
-        self.crash_t = np.zeros(m)
-        self.done_time = np.full(n, np.inf)  # when each task was done (the world's truth)
-        self.going_home = np.zeros(m, dtype=bool)
-        self.at_home = np.zeros(m, dtype=bool)
-        self.home_time = np.zeros(m)
-        self.plans: list[list[int]] = [[] for _ in range(m)]
         self.heard_sig: list[tuple] = [() for _ in range(m)]
-        self.distance = np.zeros(m)
         self.replan_ms: list[float] = []
-        self.messages = self.delivered = self.duplicates = self.taken = 0
-        self.news = 0
-        # set when the endings first part: a robot goes home by the local rule, or waits at the
-        # rally point where the beacon world's robot would wait at its depot (StandingOrders);
-        # until then both worlds agree
-        self.endings_parted = False
-        self.trace = trace
-        self.waypoints = [[(0.0, float(x), float(y))] for x, y in self.pos] if trace else None
-        self.completions: list[tuple[int, int, float, float, float]] = []
         self.frames: list[dict] | None = [] if trace else None
-        self.sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan (Radio)
-        self._alive = np.flatnonzero(self.alive)
-        self.heard: list[list[int]] = [[] for _ in range(m)]
-        self._news_before, self._idle_steps = 0, 0
-        # robots i believes crashed: seen standing still, away from their depot, two steps running
-        self.known_crashed = np.zeros((m, m), dtype=bool)
-        self.last_seen = np.full((m, m), -np.inf)  # when i last saw j
-        self.seen_pos = np.zeros((m, m, 2))  # where
         self.orders = policy.standing_orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
