@@ -31,7 +31,8 @@ for table in "${TABLES[@]}"; do
       halo bench offline --suite "$table" "${DATA[@]}" \
         --methods "ortools-1s,sweep,sweep+polish,$LEARNED" --output-dir "$OUT/offline_$table" ;;
     online)
-      halo bench online --fleets 10x100 --seeds 20 --jobs 2 --output-dir "$OUT/online_10x100" ;;
+      halo bench online --fleets 10x100 --seeds 20 --jobs 2 --output-dir "$OUT/online_10x100" \
+        --policies halo,roster,halo-local,own-route,greedy,cbba,ortools-rh,polish-rh,oracle ;;
     *) echo "unknown table $table" >&2; exit 2 ;;
   esac
 done

@@ -1,4 +1,4 @@
-"""The ``halo`` command line: solve, generate, bench (and train, simulate as they land).
+"""The ``halo`` command line: solve, generate, train, simulate and bench.
 
 Library code never prints; this module does. Every :class:`HaloError` becomes one line on
 stderr and exit status 2.
@@ -235,7 +235,14 @@ def _cmd_bench_online(args: argparse.Namespace) -> None:
         plan["taus"] = ()
     if args.no_faults:
         plan["faults"] = ()
-    bench_online(args.output_dir, seeds=args.seeds, jobs=args.jobs, resume=args.resume, **plan)
+    bench_online(
+        args.output_dir,
+        seeds=args.seeds,
+        jobs=args.jobs,
+        resume=args.resume,
+        command=args.command_line,
+        **plan,
+    )
     print(f"wrote {Path(args.output_dir) / 'online.md'} and online.csv")
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from halo_vrp.bench.provenance import header
 from halo_vrp.errors import HaloError
 from halo_vrp.online.registry import BENCH_DEFAULT, NAMES
 
@@ -194,9 +195,12 @@ def bench_online(
     jobs: int | None = None,
     progress: bool = True,
     resume: bool = False,
+    command: str = "",
     **plan,
 ) -> list[dict]:
     """Run the bench, write ``online.csv`` and ``online.md`` into ``out_dir``, return the rows.
+
+    ``command``: the command line named in the markdown's header (default: this call).
 
     Rows are appended to ``out_dir/online.partial.csv`` as runs finish; ``resume`` continues a
     killed bench from it (the runs it holds are not run again; give the same options), and
@@ -266,7 +270,8 @@ def bench_online(
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out / "online.md").write_text(markdown(rows, wall, jobs, resumed=len(done)))
+    command = command or f"bench_online(seeds={seeds}, {plan})"
+    (out / "online.md").write_text(markdown(rows, wall, jobs, len(done), command))
     return rows
 
 
@@ -284,10 +289,13 @@ def _cell(rows: list[dict]) -> str:
     return f"{c:.3f} / {m:.3f}{flag}"
 
 
-def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
+def markdown(
+    rows: list[dict], wall: float, jobs: int, resumed: int = 0, command: str = ""
+) -> str:
     """The three tables, replanning times and the headline ratios as markdown.
 
-    ``wall``: this invocation's wall time; ``resumed``: runs it took over from a killed one.
+    ``wall``: this invocation's wall time; ``resumed``: runs it took over from a killed one;
+    ``command``: the command line named in the header.
     """
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
@@ -302,6 +310,8 @@ def markdown(rows: list[dict], wall: float, jobs: int, resumed: int = 0) -> str:
         took += f", {resumed} of them resumed from a killed run (not in that time)"
     lines = [
         "# Online bench (`halo bench online`)",
+        "",
+        *(header(command) if command else []),
         "",
         f"{len(rows)} runs, {seeds} seeds per cell, {took}; the runs' own times sum to "
         f"{cpu:.1f} min. Cells: mean `completion_time / makespan` (makespan: every robot home, "
