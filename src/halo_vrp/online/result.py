@@ -67,6 +67,8 @@ def record_frame(
     plans
         Each robot's planned task ids, in order.
 
+    Notes
+    -----
     A snapshot equal to the last one (same known set, same plans) is skipped, so recording at
     every step costs only as many frames as there are changes, and loses nothing.
     """
