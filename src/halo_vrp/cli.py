@@ -160,6 +160,7 @@ def _cmd_bench(args: argparse.Namespace) -> None:
 
 def _cmd_train(args: argparse.Namespace) -> None:
     from halo_vrp.train import TrainConfig, train
+    from halo_vrp.train.distributed import process_group
 
     overrides = {"seed": args.seed}
     for key in ("steps", "batch_size", "samples", "threads", "baseline"):
@@ -167,8 +168,13 @@ def _cmd_train(args: argparse.Namespace) -> None:
             overrides[key] = getattr(args, key)
     make = TrainConfig.quick if args.quick else TrainConfig.named
     config = make(args.config, **overrides)
-    final = train(config, Path(args.output_dir), resume=args.resume, progress=True)
-    print(f"weights: {final}")
+    # under torchrun: one rank of a data-parallel run (rank 0 shows progress and prints)
+    with process_group(args.device) as world:
+        final = train(
+            config, Path(args.output_dir), resume=args.resume, progress=True, device=args.device
+        )
+        if world.is_main:
+            print(f"weights: {final}")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> None:
@@ -311,6 +317,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="a seconds-long run (CI, smoke tests)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument(
+        "--device",
+        choices=("cpu", "cuda"),
+        help="where the network runs (default: cuda when available, else cpu); under torchrun "
+        "each rank uses cuda:LOCAL_RANK with nccl, or the CPU with gloo",
+    )
     p.add_argument("--output-dir", required=True)
     p.set_defaults(func=_cmd_train)
 

@@ -9,10 +9,17 @@ Outputs in ``out_dir``: ``config.json``, ``log.csv`` (one row every ``val_every`
 ``ckpt_every`` steps), ``best.pt`` (model with the best mean of the two validation makespans,
 centre depot and one depot per robot) and
 ``final.pt`` (model after the last step).
+
+Under ``torchrun`` (:mod:`halo_vrp.train.distributed`) each of the ``W`` ranks draws
+``batch_size / W`` instances per step from ``(seed, step, rank)``, the gradients are averaged
+across ranks, and rank 0 alone validates, logs and writes these files; the logged training
+makespan and loss are the means over every rank's instances. A resumed run reads its
+checkpoint on rank 0 and sends it to the others, so every rank restarts from the same step.
 """
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import time
@@ -35,6 +42,7 @@ from halo_vrp.policy import greedy_lengths, log_probs, sample_assignments
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.train.config import RECIPES, TrainConfig
 from halo_vrp.train.curriculum import sample_batch
+from halo_vrp.train.distributed import World, current_world, on_device, unwrap, wrap
 from halo_vrp.train.reinforce import reinforce_loss
 from halo_vrp.train.views import sample_views
 
@@ -72,18 +80,38 @@ def _router():
     return NumbaRouter(kicks=0)  # local search only: cheap, and the ranking is what counts
 
 
-def train_step(model, optimizer, cfg: TrainConfig, step: int, router) -> tuple[float, float]:
-    """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss)."""
-    rng = np.random.default_rng([cfg.seed, step])
+def train_step(
+    model, optimizer, cfg: TrainConfig, step: int, router, world: World | None = None
+) -> tuple[float, float]:
+    """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss) of
+    this rank's share of it.
+
+    ``model``: the network, or its :class:`~torch.nn.parallel.DistributedDataParallel`
+    wrapper when ``world`` has several ranks (whose backward pass averages the gradients);
+    ``world``: this process's place in the run (default: the only process, on the CPU).
+    """
+    world = world or World()
+    rng = np.random.default_rng(world.seed(cfg.seed, step))
+    b = world.share(cfg.batch_size)
     if cfg.instances == "local-views":
-        tasks, starts, ends = sample_views(rng, cfg.batch_size)
+        tasks, starts, ends = sample_views(rng, b)
     else:
         tasks, starts, ends = sample_batch(
-            rng, cfg.batch_size, cfg.num_tasks, cfg.num_robots, cfg.schedule, step
+            rng, b, cfg.num_tasks, cfg.num_robots, cfg.schedule, step
         )
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
-    b, k, n = cfg.batch_size, cfg.samples, tasks.shape[1]
-    logp = log_probs(model, tasks, starts, ends, load_rounds=0)  # (B, N, M)
+    k, n = cfg.samples, tasks.shape[1]
+    if model is unwrap(model) and world.device == "cpu":  # one process: the plain path
+        logp = log_probs(model, tasks, starts, ends, load_rounds=0)  # (B, N, M)
+    else:  # through the wrapper (its hooks sync the gradients); sampling and routing on the CPU
+        logp = log_probs(
+            unwrap(model),
+            tasks,
+            starts,
+            ends,
+            load_rounds=0,
+            forward=lambda g: model(on_device(g, world.device)).cpu(),
+        )
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
     log_prob = chosen.sum(-1)  # (B, K)
@@ -166,6 +194,7 @@ def train(
     resume: bool = False,
     progress: bool = False,
     stop_after: int | None = None,
+    device: str | None = None,
 ) -> Path:
     """Train a model and return the path of its final weights (``out_dir/final.pt``).
 
@@ -183,10 +212,20 @@ def train(
     stop_after
         Stop after this step as if the run were killed there (for tests); a checkpoint is
         written at that step. The returned path then holds the weights at that step.
+    device
+        ``cpu`` or ``cuda`` (default: ``cuda`` when available). On ``cuda`` the network's
+        forward and backward pass run on the GPU (``cuda:<local rank>`` under ``torchrun``);
+        instance generation, sampling, routing and validation stay on the CPU.
+
+    Inside an initialised ``torch.distributed`` process group (``halo train`` under
+    ``torchrun``) every rank calls this with the same arguments; see the module docstring.
     """
     cfg = config
+    world = current_world(device)
+    world.share(cfg.batch_size)  # fails early when the batch does not split over the ranks
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if world.is_main:
+        out.mkdir(parents=True, exist_ok=True)
     ckpt_path, log_path = out / "checkpoint.pt", out / "log.csv"
     threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
@@ -201,28 +240,36 @@ def train(
         numba, numba_threads = None, None
 
     torch.manual_seed(cfg.seed)
-    model = HaloNet(cfg.model_config)
+    net = HaloNet(cfg.model_config)
     if cfg.init and not resume:
-        model.load_state_dict(_initial_weights(cfg, out, progress).state_dict(), strict=True)
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        net.load_state_dict(_initial_weights(cfg, out, progress, world), strict=True)
     start, best, wall0 = 0, float("inf"), 0.0
+    optimizer_state = None
     rows: list[dict] = []
     if resume:
-        if not ckpt_path.is_file():
-            raise HaloError(f"nothing to resume: no {ckpt_path}")
-        state = _load_state(ckpt_path, cfg)
-        model = model_from_checkpoint(state["model"], str(ckpt_path))
-        optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-        optimizer.load_state_dict(state["optimizer"])
+
+        def _read() -> dict:
+            if not ckpt_path.is_file():
+                raise HaloError(f"nothing to resume: no {ckpt_path}")
+            return _load_state(ckpt_path, cfg)
+
+        state = world.from_main(_read)  # rank 0 reads; every rank restarts from its step
+        net = model_from_checkpoint(state["model"], str(ckpt_path))
+        optimizer_state = state["optimizer"]
         start, best, wall0 = state["step"], state["best_val"], state["wall_s"]
-        if log_path.is_file():
+        if world.is_main and log_path.is_file():
             with log_path.open() as f:
                 rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
-    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
-    with log_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, LOG_FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
+    model = wrap(net, world)  # on the device before the optimizer sees its parameters
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    if optimizer_state is not None:
+        optimizer.load_state_dict(optimizer_state)
+    if world.is_main:
+        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+        with log_path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, LOG_FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
 
     router = _router()
     # numba's OpenMP layer resets the OpenMP thread count when it starts (to its own count),
@@ -231,10 +278,10 @@ def train(
     router.route(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 1, 2)), np.ones(1, np.int64))
     torch.set_num_threads(cfg.threads)
     val_sets = _validation_sets(cfg)
-    tb = _tensorboard(out, start if resume else None)
+    tb = _tensorboard(out, start if resume else None) if world.is_main else None
     end = cfg.steps if stop_after is None else min(cfg.steps, stop_after)
     bar = None
-    if progress:
+    if progress and world.is_main:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=cfg.steps, initial=start, desc=f"train {cfg.model}", unit="step")
@@ -243,25 +290,31 @@ def train(
     window: list[tuple[float, float]] = []
     try:
         for step in range(start + 1, end + 1):
-            window.append(train_step(model, optimizer, cfg, step, router))
+            window.append(train_step(model, optimizer, cfg, step, router, world))
             if bar is not None:
                 bar.update(1)
             if step % cfg.val_every and step != end:
                 continue
+            # every rank's share of the window, averaged (equal shares: the global means)
+            makespan, loss = world.mean(
+                [float(np.mean([w[0] for w in window])), float(np.mean([w[1] for w in window]))]
+            )
+            window = []
+            if not world.is_main:
+                continue
             torch.set_num_threads(cfg.threads)  # in case a library reset it
-            vals = validate(model, val_sets, router)
+            vals = validate(_on_cpu(net), val_sets, router)
             wall = wall0 + time.perf_counter() - t0
             row = {
                 "step": step,
                 "instances": step * cfg.batch_size,
-                "train_makespan": round(float(np.mean([w[0] for w in window])), 6),
+                "train_makespan": round(makespan, 6),
                 "val_centre": round(vals["val_centre"], 6),
                 "val_multi": round(vals["val_multi"], 6),
-                "loss": round(float(np.mean([w[1] for w in window])), 6),
+                "loss": round(loss, 6),
                 "wall_s": round(wall, 2),
                 "instances_per_s": round(step * cfg.batch_size / max(wall, 1e-9), 2),
             }
-            window = []
             with log_path.open("a", newline="") as f:
                 csv.DictWriter(f, LOG_FIELDS).writerow(row)
             if tb is not None:
@@ -272,9 +325,9 @@ def train(
             score = (vals["val_centre"] + vals["val_multi"]) / 2
             if score < best:
                 best = score
-                save_model(model, out / "best.pt", asdict(cfg))
+                save_model(net, out / "best.pt", asdict(cfg))
             if step % cfg.ckpt_every == 0 or step == end:
-                _save_state(ckpt_path, cfg, model, optimizer, step, best, wall)
+                _save_state(ckpt_path, cfg, net, optimizer, step, best, wall)
     finally:
         if bar is not None:
             bar.close()
@@ -284,22 +337,42 @@ def train(
         torch.set_flush_denormal(False)
         if numba is not None:
             numba.set_num_threads(numba_threads)
-    model.eval()
-    return save_model(model, out / "final.pt", asdict(cfg))
+    net.eval()
+    final = out / "final.pt"
+    if world.is_main:
+        save_model(net, final, asdict(cfg))
+    world.barrier()  # every rank returns once the weights are written
+    return final
 
 
-def _initial_weights(cfg: TrainConfig, out: Path, progress: bool) -> HaloNet:
-    """The weights ``cfg.init`` names: a recipe's ``best.pt`` (that recipe trained first, into
-    ``out/<name>``, resuming it if it was cut short) or a model file."""
+def _on_cpu(net: HaloNet) -> HaloNet:
+    """``net`` itself on the CPU, else a CPU copy of it (validation decodes on the CPU)."""
+    if next(net.parameters()).device.type == "cpu":
+        return net
+    return copy.deepcopy(net).cpu()
+
+
+def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, world: World) -> dict:
+    """The state dict of the weights ``cfg.init`` names: a recipe's ``best.pt`` (that recipe
+    trained first, into ``out/<name>``, resuming it if it was cut short) or a model file.
+    Rank 0 decides and reads; every rank trains the recipe together and gets the weights."""
     if cfg.init in RECIPES:
         first = out / cfg.init
-        if not (first / "final.pt").is_file():
-            resume = (first / "checkpoint.pt").is_file()
-            train(RECIPES[cfg.init], first, resume=resume, progress=progress)
+
+        def _todo() -> tuple[bool, bool]:
+            return (first / "final.pt").is_file(), (first / "checkpoint.pt").is_file()
+
+        done, resume = world.from_main(_todo)
+        if not done:
+            train(RECIPES[cfg.init], first, resume=resume, progress=progress, device=world.kind)
         path = first / "best.pt"
     else:
         path = Path(cfg.init)
-    start = load_model(path)
-    if start.config != cfg.model_config:
-        raise HaloError(f"{path} is not a {cfg.model!r} network: cannot start from it")
-    return start
+
+    def _read() -> dict:
+        start = load_model(path)
+        if start.config != cfg.model_config:
+            raise HaloError(f"{path} is not a {cfg.model!r} network: cannot start from it")
+        return start.state_dict()
+
+    return world.from_main(_read)
