@@ -155,6 +155,10 @@ def _cmd_bench(args: argparse.Namespace) -> None:
         instances=args.instances,
         seed=args.seed,
         command=args.command_line,
+        engine=args.engine,
+        jobs=args.jobs,
+        address=args.address,
+        resume=args.resume,
     )
 
 
@@ -247,6 +251,8 @@ def _cmd_bench_online(args: argparse.Namespace) -> None:
         jobs=args.jobs,
         resume=args.resume,
         command=args.command_line,
+        engine=args.engine,
+        address=args.address,
         **plan,
     )
     print(f"wrote {Path(args.output_dir) / 'online.md'} and online.csv")
@@ -352,6 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--instances", type=_positive_int, help="instances per setting (default: all)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--output-dir", default="bench_out")
+    b.add_argument(
+        "--jobs", type=_positive_int, help="local worker processes (default: runs in this one)"
+    )
+    _engine_options(b, "<suite>.partial.csv")
     b.set_defaults(func=_cmd_bench)
     b = bench.add_parser("online", help="Table II layout, tau sweep and faults, every policy")
     b.add_argument("--seeds", type=_positive_int, default=20)
@@ -361,11 +371,28 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-tau", action="store_true", help="skip the tau sweep")
     b.add_argument("--no-faults", action="store_true", help="skip the fault report")
     b.add_argument("--output-dir", default="bench_online")
-    b.add_argument(
-        "--resume", action="store_true", help="continue a killed bench from its online.partial.csv"
-    )
+    _engine_options(b, "online.partial.csv")
     b.set_defaults(func=_cmd_bench_online)
     return parser
+
+
+def _engine_options(b: argparse.ArgumentParser, partial: str) -> None:
+    """``--engine``, ``--address`` and ``--resume``, the same for both benches."""
+    b.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="local: worker processes on this machine; ray: one Ray task per run (needs the "
+        "cluster extra)",
+    )
+    b.add_argument(
+        "--address",
+        help="--engine ray: the cluster's HOST:PORT (from ray start --head) or auto "
+        "(default: RAY_ADDRESS, else a private Ray instance on this machine)",
+    )
+    b.add_argument(
+        "--resume", action="store_true", help=f"continue a killed bench from its {partial}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,19 +1,26 @@
-"""``halo bench offline``: every method on the same instances, CSV and markdown side by side."""
+"""``halo bench offline``: every method on the same instances, CSV and markdown side by side.
+
+A run is one instance solved by one method row. By default the runs go one after the other in
+this process; ``jobs`` local worker processes or a Ray cluster (:mod:`halo_vrp.bench.engine`)
+give the same rows (the same makespans for the deterministic methods; the times differ).
+Rows are appended to ``<suite>.partial.csv`` as runs finish, for ``resume``.
+"""
 
 from __future__ import annotations
 
 import csv
-import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
+from halo_vrp.bench import partial as partial_file
+from halo_vrp.bench.engine import make_engine
 from halo_vrp.bench.provenance import header
 from halo_vrp.bench.suites import SUITES, Setting
 from halo_vrp.errors import HaloError
-from halo_vrp.solve import solve
+from halo_vrp.instance import Instance
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,66 @@ DEFAULT_ROWS = (
 )
 
 
+@dataclass(frozen=True)
+class OfflineRun:
+    """One run of the suite: ``instance`` of ``setting`` solved by the method row ``name``."""
+
+    suite: str
+    setting: str
+    instance: Instance
+    name: str
+    seed: int
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.setting, self.instance.name, self.name)
+
+
+TEXT = ("suite", "setting", "instance", "method", "failed")  # the columns that hold strings
+
+
+def _key(record: dict) -> tuple[str, str, str]:
+    return (record["setting"], record["instance"], record["method"])
+
+
+def run_one(run: OfflineRun) -> dict:
+    """Solve ``run`` and return its CSV row (``failed``: the error of a method that gave no
+    solution, empty otherwise)."""
+    from halo_vrp.solve import solve
+
+    inst, row = run.instance, ROWS[run.name]
+    polish = polish_budget(inst.num_tasks) if row.polish_s < 0 else row.polish_s
+    record = {
+        "suite": run.suite,
+        "setting": run.setting,
+        "instance": inst.name,
+        "method": run.name,
+        "makespan": float("nan"),
+        "lower_bound": inst.lower_bound(),
+        "runtime_s": float("nan"),
+        "empty_routes": 0,
+        "failed": "",
+    }
+    try:
+        sol = solve(
+            inst,
+            row.method,
+            polish_s=polish,
+            time_limit_s=row.time_limit_s,
+            seed=run.seed,
+            samples=row.samples,
+            model=row.model,
+            load_rounds=row.load_rounds,
+        )
+    except HaloError as exc:  # e.g. OR-Tools without a solution in time
+        record["failed"] = str(exc)
+    else:
+        record["makespan"] = sol.makespan()
+        record["runtime_s"] = sol.runtime_s
+        record["empty_routes"] = sum(len(r) == 0 for r in sol.routes)
+    return record
+
+
 def run_offline(
     suite: str,
     data_dir: Path,
@@ -66,10 +133,18 @@ def run_offline(
     instances: int | None = None,
     seed: int = 0,
     command: str = "",
+    engine: str = "local",
+    jobs: int | None = None,
+    address: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
 ) -> Path:
     """Run a suite, write ``out_dir/<suite>.csv`` (one line per run) and ``<suite>.md``.
 
     ``command``: the command line named in the markdown's header (default: this call).
+    ``engine``, ``jobs``, ``address``: where the runs go (:func:`~halo_vrp.bench.engine.
+    make_engine`; ``local`` without ``jobs``: this process, one run after the other).
+    ``resume``: continue a killed bench from ``<suite>.partial.csv`` (same options).
     """
     if suite not in SUITES:
         raise HaloError(f"unknown suite {suite!r}; choose from {', '.join(sorted(SUITES))}")
@@ -79,44 +154,33 @@ def run_offline(
         raise HaloError(f"unknown method row {unknown[0]!r}; choose from {', '.join(ROWS)}")
     settings = SUITES[suite](data_dir, instances, seed)
     out_dir.mkdir(parents=True, exist_ok=True)
-    records = []
-    total = sum(len(s.instances) for s in settings) * len(names)
-    with tqdm(total=total, desc=f"bench {suite}", unit="run", file=sys.stderr) as bar:
-        for setting in settings:
-            for inst in setting.instances:
-                for name in names:
-                    row = ROWS[name]
-                    polish = polish_budget(inst.num_tasks) if row.polish_s < 0 else row.polish_s
-                    record = {
-                        "suite": suite,
-                        "setting": setting.label,
-                        "instance": inst.name,
-                        "method": name,
-                        "makespan": float("nan"),
-                        "lower_bound": inst.lower_bound(),
-                        "runtime_s": float("nan"),
-                        "empty_routes": 0,
-                        "failed": "",
-                    }
-                    try:
-                        sol = solve(
-                            inst,
-                            row.method,
-                            polish_s=polish,
-                            time_limit_s=row.time_limit_s,
-                            seed=seed,
-                            samples=row.samples,
-                            model=row.model,
-                            load_rounds=row.load_rounds,
-                        )
-                    except HaloError as exc:  # e.g. OR-Tools without a solution in time
-                        record["failed"] = str(exc)
-                    else:
-                        record["makespan"] = sol.makespan()
-                        record["runtime_s"] = sol.runtime_s
-                        record["empty_routes"] = sum(len(r) == 0 for r in sol.routes)
-                    records.append(record)
-                    bar.update()
+    runs = [
+        OfflineRun(suite, setting.label, inst, name, seed)
+        for setting in settings
+        for inst in setting.instances
+        for name in names
+    ]
+    position = {run.key: i for i, run in enumerate(runs)}
+    partial = out_dir / f"{suite}.partial.csv"
+    done = partial_file.resumable(partial, resume, _key, set(position), TEXT)
+    finished = {_key(r) for r in done}
+    todo = [run for run in runs if run.key not in finished]
+    start = time.perf_counter()
+    with make_engine(engine, jobs, address) as workers:
+        records = partial_file.collect(
+            workers,
+            run_one,
+            todo,
+            partial,
+            done,
+            key=_key,
+            desc=f"bench {suite}",
+            progress=progress,
+        )
+        where = workers.describe()
+    took = f"{len(records)} runs; this invocation took {time.perf_counter() - start:.1f} s wall on "
+    took += where + (f", {len(done)} runs resumed from a killed one" if done else "")
+    records.sort(key=lambda r: position[_key(r)])  # the suite's order, whoever finished first
     csv_path = out_dir / f"{suite}.csv"
     with csv_path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(records[0]))
@@ -124,14 +188,23 @@ def run_offline(
         writer.writerows(records)
     md_path = out_dir / f"{suite}.md"
     command = command or f"run_offline({suite!r}, methods={names}, instances={instances})"
-    md_path.write_text(markdown_table(suite, settings, names, records, command))
+    md_path.write_text(markdown_table(suite, settings, names, records, command, took))
+    partial.unlink()
     return md_path
 
 
 def markdown_table(
-    suite: str, settings: list[Setting], names: list[str], records: list[dict], command: str
+    suite: str,
+    settings: list[Setting],
+    names: list[str],
+    records: list[dict],
+    command: str,
+    took: str = "",
 ) -> str:
-    """Mean makespan (mean seconds) per setting and method, lower bound and references beside."""
+    """Mean makespan (mean seconds) per setting and method, lower bound and references beside.
+
+    ``took``: a sentence on where and how long the runs ran (none when empty).
+    """
     refs = sorted({key for s in settings for key in s.references})
     head = ["setting", "instances", "lower bound", *names, *refs]
     lines = [
@@ -139,6 +212,7 @@ def markdown_table(
         "",
         *header(command),
         "",
+        *([took + ".", ""] if took else []),
         "Mean makespan (mean wall seconds per instance); lower bound max_j min_i (|l_i - t_j| +"
         " |t_j - d_i|); [k empty]: routes left unused; x: no solution (k of the instances"
         " failed).",

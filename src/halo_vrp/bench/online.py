@@ -2,8 +2,9 @@
 
 Every policy runs on the same scenarios (a scenario is fixed by fleet, task count, hidden share
 and seed; the radii and faults do not change its draws), so columns compare side by side.
-Runs are spread over worker processes, one thread each; replanning times are per robot per
-replan and only comparable within one bench run.
+Runs are spread over worker processes, one thread each: a local pool or the tasks of a Ray
+cluster (:mod:`halo_vrp.bench.engine`), with the same rows either way; replanning times are per
+robot per replan and only comparable within one bench run.
 
 Tables (means over seeds; ``completion / makespan`` per cell):
 
@@ -16,16 +17,16 @@ from __future__ import annotations
 
 import csv
 import math
-import multiprocessing as mp
 import os
 import time
 from collections import defaultdict
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
+from halo_vrp.bench import partial as partial_file
+from halo_vrp.bench.engine import make_engine
 from halo_vrp.bench.provenance import header
 from halo_vrp.errors import HaloError
 from halo_vrp.online.registry import BENCH_DEFAULT, NAMES
@@ -133,60 +134,14 @@ def run_one(run: Run) -> dict:
     return row
 
 
-@contextmanager
-def _worker_env(**values: str):
-    """Set environment variables while worker processes are spawned, then restore them.
-
-    One numba/torch thread per worker: the timings are per robot, and the workers share the
-    cores. The parent's own environment must not change: numba refuses a new thread count
-    once its threads run.
-    """
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-
-
-def _parse(value: str | None):
-    """A cell of ``online.partial.csv`` back as the bench wrote it (``csv`` writes ``None``
-    as an empty cell and numbers by ``repr``, so they come back exactly); ``None``: a cell
-    missing from a row cut short."""
-    if value is None or value == "":
-        return None
-    if value in ("True", "False"):
-        return value == "True"
-    for kind in (int, float):
-        try:
-            return kind(value)
-        except ValueError:
-            pass
-    return value
-
-
 def _run_of(row: dict) -> Run:
     return Run(**{f.name: row[f.name] for f in fields(Run)})
 
 
 def read_partial(path: str | Path) -> list[dict]:
-    """The rows of a killed bench's ``online.partial.csv``, typed as :func:`run_one` returns
-    them; a last row cut short by the kill is dropped."""
-    with Path(path).open(newline="") as f:
-        reader = csv.DictReader(f)
-        # a row with cells beyond the header keeps them under the key None: not ours
-        rows = [{k: _parse(v) for k, v in row.items()} for row in reader if None not in row]
-    return [r for r in rows if r.get("wall_s") is not None]
+    """The rows of a killed bench's ``online.partial.csv`` (or of an ``online.csv``), typed
+    as :func:`run_one` returns them; a last row cut short by the kill is dropped."""
+    return partial_file.read_partial(path)
 
 
 def bench_online(
@@ -196,11 +151,15 @@ def bench_online(
     progress: bool = True,
     resume: bool = False,
     command: str = "",
+    engine: str = "local",
+    address: str | None = None,
     **plan,
 ) -> list[dict]:
     """Run the bench, write ``online.csv`` and ``online.md`` into ``out_dir``, return the rows.
 
     ``command``: the command line named in the markdown's header (default: this call).
+    ``engine``: ``local`` (a pool of ``jobs`` processes, default 2) or ``ray`` (a Ray task per
+    run on the cluster at ``address``; see :class:`~halo_vrp.bench.engine.RayEngine`).
 
     Rows are appended to ``out_dir/online.partial.csv`` as runs finish; ``resume`` continues a
     killed bench from it (the runs it holds are not run again; give the same options), and
@@ -212,53 +171,27 @@ def bench_online(
     out.mkdir(parents=True, exist_ok=True)
     runs = plan_runs(seeds, **plan)
     partial = out / "online.partial.csv"
-    done: list[dict] = []
-    if partial.exists():
-        if not resume:
-            raise HaloError(
-                f"{partial} holds the runs of an unfinished bench: pass --resume to continue it "
-                "(same options), or delete it to start over"
-            )
-        planned = set(runs)
-        done = [r for r in read_partial(partial) if _run_of(r) in planned]
+    done = partial_file.resumable(partial, resume, _run_of, set(runs))
     finished = {_run_of(r) for r in done}
     todo = [r for r in runs if r not in finished]
-    jobs = jobs or min(os.cpu_count() or 1, 2)
-    # the biggest runs first, so the pool's tail is short
+    if engine == "local":
+        jobs = jobs or min(os.cpu_count() or 1, 2)
+    # the biggest runs first, so the workers' tail is short
     order = sorted(todo, key=lambda r: -r.robots * r.tasks)
-    rows: list[dict] = list(done)
     start = time.perf_counter()
-    from tqdm import tqdm
-
-    if done:  # rewritten with the rows kept (a row cut short by the kill is gone), then appended
-        spare = partial.with_suffix(".tmp")
-        with spare.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(done[0]))
-            writer.writeheader()
-            writer.writerows(done)
-        os.replace(spare, partial)
-    with _worker_env(NUMBA_NUM_THREADS="1"):
-        pool = mp.get_context("spawn").Pool(jobs, initializer=_init_worker)
-    with pool, partial.open("a" if done else "w", newline="") as log:
-        writer = None
-        bar = tqdm(
-            total=len(runs),
-            initial=len(done),
+    with make_engine(engine, jobs, address) as workers:
+        rows = partial_file.collect(
+            workers,
+            run_one,
+            order,
+            partial,
+            done,
+            key=_run_of,
             desc="bench online",
-            unit="run",
-            disable=not progress,
+            progress=progress,
+            label=lambda row: f"{row['policy']} {row['robots']}x{row['tasks']}",
         )
-        for row in pool.imap_unordered(run_one, order):
-            rows.append(row)
-            if writer is None:
-                writer = csv.DictWriter(log, fieldnames=list(row))
-                if not done:
-                    writer.writeheader()
-            writer.writerow(row)
-            log.flush()
-            bar.update()
-            bar.set_postfix_str(f"{row['policy']} {row['robots']}x{row['tasks']}")
-        bar.close()
+        where = workers.describe()
     partial.unlink()
     wall = time.perf_counter() - start
     rows.sort(
@@ -271,7 +204,7 @@ def bench_online(
         writer.writeheader()
         writer.writerows(rows)
     command = command or f"bench_online(seeds={seeds}, {plan})"
-    (out / "online.md").write_text(markdown(rows, wall, jobs, len(done), command))
+    (out / "online.md").write_text(markdown(rows, wall, where, len(done), command))
     return rows
 
 
@@ -290,12 +223,13 @@ def _cell(rows: list[dict]) -> str:
 
 
 def markdown(
-    rows: list[dict], wall: float, jobs: int, resumed: int = 0, command: str = ""
+    rows: list[dict], wall: float, jobs: int | str, resumed: int = 0, command: str = ""
 ) -> str:
     """The three tables, replanning times and the headline ratios as markdown.
 
-    ``wall``: this invocation's wall time; ``resumed``: runs it took over from a killed one;
-    ``command``: the command line named in the header.
+    ``wall``: this invocation's wall time; ``jobs``: where the runs ran (a count of local
+    worker processes, or the engine's own words); ``resumed``: runs it took over from a killed
+    one; ``command``: the command line named in the header.
     """
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
@@ -305,7 +239,8 @@ def markdown(
     policies = [p for p in POLICIES if any(r["policy"] == p for r in rows)]
     seeds = max(len(v) for v in groups.values())
     cpu = sum(r["wall_s"] for r in rows) / 60
-    took = f"{wall / 60:.1f} min wall on {jobs} worker processes (one thread each)"
+    where = f"{jobs} worker processes (one thread each)" if isinstance(jobs, int) else jobs
+    took = f"{wall / 60:.1f} min wall on {where}"
     if resumed:
         took += f", {resumed} of them resumed from a killed run (not in that time)"
     lines = [
