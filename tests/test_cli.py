@@ -118,7 +118,7 @@ def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     with pytest.raises(SystemExit) as exc:
         main(["solve", "--load-rounds", "-1", "--output-dir", str(tmp_path)])
-    assert exc.value.code != 0 and "must be >= 0" in capsys.readouterr().err
+    assert exc.value.code != 0 and "must be at least 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("policy", ["halo", "oracle"])
