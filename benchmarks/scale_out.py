@@ -1,0 +1,314 @@
+"""Scale-out on this machine: data-parallel training and the benches on a Ray cluster.
+
+    python benchmarks/scale_out.py [--steps 300] [--seeds 5] [--data DIR]
+
+Measures, on the machine it runs on:
+
+- ``torchrun --nproc-per-node 1`` and ``2`` training the default recipe for ``--steps`` steps
+  (the same command line but for the process count): instances per second and the two
+  validation curves side by side;
+- a 2-process ``--quick`` run killed (SIGKILL) after its checkpoint at step >= 50 and resumed,
+  against the same run unbroken: final validation and weights;
+- ``halo bench online`` on the (10, 100) Table II cell with ``--seeds`` seeds, on the local
+  pool (2 processes) and on a two-raylet Ray cluster of one CPU each on loopback, once more
+  with a Ray worker killed mid-bench: rows compared, wall times, Ray's cost per task;
+- ``halo bench offline --suite seed3333 --methods sweep`` in this process and on Ray.
+
+Writes ``benchmarks/results/scale_out/scale_out.md``; the runs' own files go to a temporary
+folder. Stops every Ray process on the machine at the end (``ray stop --force``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "benchmarks" / "results" / "scale_out"
+HALO = [sys.executable, "-m", "halo_vrp"]
+TORCHRUN = [sys.executable, "-m", "torch.distributed.run", "--standalone"]
+# Ray replaces 127.0.0.1 by the machine's outward address; 127.0.0.2 is loopback and kept
+LOOPBACK, PORT = "127.0.0.2", 6391
+ADDRESS = f"{LOOPBACK}:{PORT}"
+POLICIES = "halo,roster,halo-local,own-route,greedy,cbba,oracle"
+TIMING = ("wall_s", "runtime_s", "replan_ms_mean", "replan_ms_p95")
+
+
+def _run(cmd: list[str], **kw) -> float:
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, **kw)
+    return time.perf_counter() - start
+
+
+def _rows(path: Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def _measures(path: Path) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in _rows(path)]
+
+
+def _same_weights(a: Path, b: Path) -> bool:
+    import torch
+
+    sa = torch.load(a, map_location="cpu", weights_only=True)["state_dict"]
+    sb = torch.load(b, map_location="cpu", weights_only=True)["state_dict"]
+    return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def ddp_throughput(tmp: Path, steps: int) -> tuple[list[str], dict]:
+    logs, walls = {}, {}
+    for procs in (1, 2):
+        out = tmp / f"train_{procs}"
+        cmd = [*TORCHRUN, "--nproc-per-node", str(procs), "-m", "halo_vrp", "train"]
+        cmd += ["--config", "default", "--steps", str(steps), "--output-dir", str(out)]
+        walls[procs] = _run(cmd)
+        logs[procs] = _rows(out / "log.csv")
+    one, two = logs[1][-1], logs[2][-1]
+    r1, r2 = float(one["instances_per_s"]), float(two["instances_per_s"])
+    lines = [
+        "## Data-parallel training: `torchrun --nproc-per-node P`, P = 1 and 2",
+        "",
+        f"`torchrun --standalone --nproc-per-node P -m halo_vrp train --config default "
+        f"--steps {steps} --output-dir DIR`: the default recipe (16 instances of 100 tasks, 10 "
+        "or 5 robots, x 8 samples a step; one torch/numba thread per process). With 2 "
+        "processes each draws 8 of the 16 instances; rank 0 also validates (2 x 64 instances "
+        "every 100 steps) while rank 1 waits at the next gradient exchange.",
+        "",
+        "| processes | instances / s (log.csv, training + validation) | command wall s "
+        "(with start-up) | speed-up |",
+        "|---|---|---|---|",
+        f"| 1 | {r1:.1f} | {walls[1]:.1f} | 1.00 |",
+        f"| 2 | {r2:.1f} | {walls[2]:.1f} | {r2 / r1:.2f} |",
+        "",
+        "Curves (the two runs draw other instances, so they differ a little):",
+        "",
+        "| step | train makespan, 1 / 2 | val centre, 1 / 2 | val multi, 1 / 2 |",
+        "|---|---|---|---|",
+    ]
+    for a, b in zip(logs[1], logs[2], strict=True):
+        lines.append(
+            f"| {a['step']} | {float(a['train_makespan']):.4f} / {float(b['train_makespan']):.4f}"
+            f" | {float(a['val_centre']):.4f} / {float(b['val_centre']):.4f}"
+            f" | {float(a['val_multi']):.4f} / {float(b['val_multi']):.4f} |"
+        )
+    return lines, {"speedup": r2 / r1}
+
+
+def ddp_resume(tmp: Path, kill_at: int = 50) -> list[str]:
+    import torch
+
+    base = [*TORCHRUN, "--nproc-per-node", "2", "-m", "halo_vrp", "train", "--quick"]
+    base += ["--steps", "100", "--batch-size", "8"]
+    full, killed = tmp / "resume_full", tmp / "resume_killed"
+    _run([*base, "--output-dir", str(full)])
+    proc = subprocess.Popen(
+        [*base, "--output-dir", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group: the kill takes torchrun and its ranks
+    )
+    ckpt = killed / "checkpoint.pt"
+    while proc.poll() is None:
+        try:
+            step = torch.load(ckpt, map_location="cpu", weights_only=False)["step"]
+        except (OSError, RuntimeError, EOFError, KeyError):
+            step = 0
+        if step >= kill_at:
+            os.killpg(proc.pid, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    proc.wait()
+    at = torch.load(ckpt, map_location="cpu", weights_only=False)["step"]
+    _run([*base, "--output-dir", str(killed), "--resume"])
+    a, b = _rows(full / "log.csv")[-1], _rows(killed / "log.csv")[-1]
+    same = _same_weights(full / "final.pt", killed / "final.pt")
+    return [
+        "## Resume under DDP after a kill",
+        "",
+        "`torchrun --standalone --nproc-per-node 2 -m halo_vrp train --quick --steps 100 "
+        "--batch-size 8`: once unbroken; once killed with SIGKILL (torchrun and both ranks) "
+        f"after its checkpoint at step {at}, then run again with `--resume`.",
+        "",
+        "| run | final val centre | final val multi | final weights |",
+        "|---|---|---|---|",
+        f"| unbroken | {a['val_centre']} | {a['val_multi']} | |",
+        f"| killed at step {at}, resumed | {b['val_centre']} | {b['val_multi']} | "
+        f"{'bit-identical' if same else 'DIFFERENT'} |",
+    ]
+
+
+def _ray(*args: str) -> None:
+    subprocess.run(["ray", *args], check=True, capture_output=True, timeout=180)
+
+
+def start_cluster() -> None:
+    os.environ.update(RAY_USAGE_STATS_ENABLED="0", RAY_AUTH_MODE="disabled")
+    _ray("start", "--head", "--node-ip-address", LOOPBACK, "--port", str(PORT), "--num-cpus",
+         "1", "--include-dashboard=false", "--disable-usage-stats")  # fmt: skip
+    _ray("start", "--address", ADDRESS, "--node-ip-address", LOOPBACK, "--num-cpus", "1")
+
+
+def _killer(stop: threading.Event, killed: list, after: float) -> None:
+    time.sleep(after)
+    while not stop.is_set() and not killed:
+        ps = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+        for line in ps.splitlines():
+            pid, _, args = line.strip().partition(" ")
+            if args.startswith("ray::run_one"):
+                os.kill(int(pid), signal.SIGKILL)
+                killed.append(int(pid))
+                break
+        time.sleep(0.01)
+
+
+def online(tmp: Path, seeds: int) -> list[str]:
+    args = [*HALO, "bench", "online", "--fleets", "10x100", "--seeds", str(seeds), "--no-tau"]
+    args += ["--no-faults", "--policies", POLICIES]
+    ray = ["--engine", "ray", "--address", ADDRESS]
+    wall = {"local": _run([*args, "--jobs", "2", "--output-dir", str(tmp / "on_local")])}
+    wall["ray"] = _run([*args, *ray, "--output-dir", str(tmp / "on_ray")])
+    stop, killed = threading.Event(), []
+    thread = threading.Thread(target=_killer, args=(stop, killed, 5.0))
+    thread.start()
+    try:
+        wall["ray, a worker killed"] = _run([*args, *ray, "--output-dir", str(tmp / "on_kill")])
+    finally:
+        stop.set()
+        thread.join()
+    local = _measures(tmp / "on_local" / "online.csv")
+    lines = [
+        "## Online bench: the (10, 100) Table II cell on the local pool and on Ray",
+        "",
+        f"`halo bench online --fleets 10x100 --seeds {seeds} --no-tau --no-faults --policies "
+        f"{POLICIES}`, with `--jobs 2` (local pool) or `--engine ray --address {ADDRESS}` (two "
+        "raylets of one CPU each on this machine); the third run had one Ray worker killed "
+        "(SIGKILL) while it ran a task, 5 s in. Rows compared on every column but the times "
+        "(`wall_s`, `replan_ms_*`).",
+        "",
+        "| engine | runs | distinct runs | rows equal to the local engine's | wall s |",
+        "|---|---|---|---|---|",
+    ]
+    runs = (("local", "on_local"), ("ray", "on_ray"), ("ray, a worker killed", "on_kill"))
+    for name, folder in runs:
+        rows = _measures(tmp / folder / "online.csv")
+        keys = {(r["policy"], r["hidden"], r["seed"]) for r in rows}
+        equal = sum(a == b for a, b in zip(rows, local, strict=False))
+        lines.append(f"| {name} | {len(rows)} | {len(keys)} | {equal} / {len(local)} | "
+                     f"{wall[name]:.1f} |")  # fmt: skip
+    lines += ["", f"Worker processes killed: {len(killed)} (pid {killed})."]
+    differ = [
+        (a["policy"], a["hidden"], a["seed"])
+        for a, b in zip(_measures(tmp / "on_ray" / "online.csv"), local, strict=False)
+        if a != b
+    ]
+    if differ:
+        lines += ["", f"Rows that differ between the engines: {differ}."]
+    per = (wall["ray"] - wall["local"]) / len(local)
+    lines += [
+        "",
+        f"Ray's wall time less the local pool's, per run: {per:+.3f} s (both on the same 2 cores).",
+    ]
+    return lines
+
+
+def offline(tmp: Path, data: list[str]) -> list[str]:
+    args = [*HALO, "bench", "offline", "--suite", "seed3333", *data, "--methods", "sweep"]
+    wall = {"local": _run([*args, "--output-dir", str(tmp / "off_local")])}
+    wall["ray"] = _run([*args, "--engine", "ray", "--address", ADDRESS, "--output-dir",
+                        str(tmp / "off_ray")])  # fmt: skip
+    a, b = (
+        _measures(tmp / "off_local" / "seed3333.csv"),
+        _measures(tmp / "off_ray" / "seed3333.csv"),
+    )
+    return [
+        "## Offline bench: the seed-3333 suite, sweep",
+        "",
+        "`halo bench offline --suite seed3333 --methods sweep`, in this process (the default) "
+        f"and with `--engine ray --address {ADDRESS}`; rows compared on every column but "
+        "`runtime_s`.",
+        "",
+        "| engine | rows | rows equal to the local engine's | wall s |",
+        "|---|---|---|---|",
+        f"| local (this process) | {len(a)} | {len(a)} / {len(a)} | {wall['local']:.1f} |",
+        f"| ray | {len(b)} | {sum(x == y for x, y in zip(a, b, strict=False))} / {len(a)} | "
+        f"{wall['ray']:.1f} |",
+    ]
+
+
+def _noop(x):
+    return x
+
+
+def overhead(n: int = 400) -> list[str]:
+    sys.path.insert(0, str(ROOT / "src"))
+    from halo_vrp.bench.engine import LocalPool, RayEngine
+
+    times = {}
+    with LocalPool(2) as pool:
+        list(pool.map_unordered(_noop, range(2)))  # workers started
+        start = time.perf_counter()
+        list(pool.map_unordered(_noop, range(n)))
+        times["local pool (2 processes)"] = time.perf_counter() - start
+    with RayEngine(ADDRESS) as ray:
+        list(ray.map_unordered(_noop, range(2)))
+        start = time.perf_counter()
+        list(ray.map_unordered(_noop, range(n)))
+        times["Ray (two raylets)"] = time.perf_counter() - start
+    lines = [
+        "## Cost of a task",
+        "",
+        f"{n} tasks that return their argument, through each engine's `map_unordered` (workers "
+        "already started):",
+        "",
+        "| engine | ms per task |",
+        "|---|---|",
+    ]
+    lines += [f"| {name} | {1000 * t / n:.2f} |" for name, t in times.items()]
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--data", help="the shared benchmark sets (default: the bench's own)")
+    args = parser.parse_args()
+    sys.path.insert(0, str(ROOT / "src"))
+    from halo_vrp.bench.provenance import header
+
+    command = shlex.join(["python", "benchmarks/scale_out.py", *sys.argv[1:]])
+    data = ["--data", args.data] if args.data else []
+    tmp = Path(tempfile.mkdtemp(prefix="scale_out_"))
+    # the commit is read before any run, so a results file being written does not dirty it
+    lines = ["# Scale-out on this machine", "", *header(command), ""]
+    lines += [f"{os.cpu_count()} cores; torch and numba one thread per process.", ""]
+    try:
+        part, _ = ddp_throughput(tmp, args.steps)
+        lines += [*part, ""]
+        lines += [*ddp_resume(tmp), ""]
+        start_cluster()
+        lines += [*online(tmp, args.seeds), ""]
+        lines += [*offline(tmp, data), ""]
+        lines += overhead()
+    finally:
+        subprocess.run(["ray", "stop", "--force"], capture_output=True, timeout=180)
+        shutil.rmtree(tmp, ignore_errors=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "scale_out.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {OUT / 'scale_out.md'}")
+
+
+if __name__ == "__main__":
+    main()
