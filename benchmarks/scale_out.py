@@ -50,6 +50,12 @@ def _run(cmd: list[str], **kw) -> float:
     return time.perf_counter() - start
 
 
+def _busy() -> str:
+    """Other processes' load on the machine, read before a part starts (nothing of ours runs):
+    the measurements mean something only on idle cores."""
+    return f"load average before this part: {os.getloadavg()[0]:.2f} (1 min)"
+
+
 def _rows(path: Path) -> list[dict]:
     with path.open() as f:
         return list(csv.DictReader(f))
@@ -69,6 +75,7 @@ def _same_weights(a: Path, b: Path) -> bool:
 
 def ddp_throughput(tmp: Path, steps: int) -> tuple[list[str], dict]:
     logs, walls = {}, {}
+    busy = _busy()
     for procs in (1, 2):
         out = tmp / f"train_{procs}"
         cmd = [*TORCHRUN, "--nproc-per-node", str(procs), "-m", "halo_vrp", "train"]
@@ -84,7 +91,7 @@ def ddp_throughput(tmp: Path, steps: int) -> tuple[list[str], dict]:
         f"--steps {steps} --output-dir DIR`: the default recipe (16 instances of 100 tasks, 10 "
         "or 5 robots, x 8 samples a step; one torch/numba thread per process). With 2 "
         "processes each draws 8 of the 16 instances; rank 0 also validates (2 x 64 instances "
-        "every 100 steps) while rank 1 waits at the next gradient exchange.",
+        f"every 100 steps) while rank 1 waits at the next gradient exchange; {busy}.",
         "",
         "| processes | instances / s (log.csv, training + validation) | command wall s "
         "(with start-up) | speed-up |",
@@ -177,6 +184,7 @@ def online(tmp: Path, seeds: int) -> list[str]:
     args = [*HALO, "bench", "online", "--fleets", "10x100", "--seeds", str(seeds), "--no-tau"]
     args += ["--no-faults", "--policies", POLICIES]
     ray = ["--engine", "ray", "--address", ADDRESS]
+    busy = _busy()
     wall = {"local": _run([*args, "--jobs", "2", "--output-dir", str(tmp / "on_local")])}
     wall["ray"] = _run([*args, *ray, "--output-dir", str(tmp / "on_ray")])
     stop, killed = threading.Event(), []
@@ -195,7 +203,7 @@ def online(tmp: Path, seeds: int) -> list[str]:
         f"{POLICIES}`, with `--jobs 2` (local pool) or `--engine ray --address {ADDRESS}` (two "
         "raylets of one CPU each on this machine); the third run had one Ray worker killed "
         "(SIGKILL) while it ran a task, 5 s in. Rows compared on every column but the times "
-        "(`wall_s`, `replan_ms_*`).",
+        f"(`wall_s`, `replan_ms_*`); {busy}.",
         "",
         "| engine | runs | distinct runs | rows equal to the local engine's | wall s |",
         "|---|---|---|---|---|",

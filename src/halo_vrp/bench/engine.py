@@ -151,7 +151,13 @@ class RayEngine(Engine):
             # one at a time, so the caller logs each row as soon as it exists
             ready, pending = ray.wait(pending, num_returns=1)
             self._pending = pending
-            yield ray.get(ready[0])
+            try:
+                result = ray.get(ready[0])
+            except ray.exceptions.RayTaskError as err:  # bad input: the one-line error it was
+                if isinstance(err.cause, HaloError):
+                    raise HaloError(str(err.cause)) from None
+                raise
+            yield result
 
     def describe(self) -> str:
         return f"Ray tasks on {self.nodes} node(s), {self.cpus} CPUs (one thread each)"
