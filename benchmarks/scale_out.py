@@ -41,6 +41,8 @@ TORCHRUN = [sys.executable, "-m", "torch.distributed.run", "--standalone"]
 LOOPBACK, PORT = "127.0.0.2", 6391
 ADDRESS = f"{LOOPBACK}:{PORT}"
 POLICIES = "halo,roster,halo-local,own-route,greedy,cbba,oracle"
+# the oracle polishes for a second: its rows depend on the core's speed, on any engine
+TIMED = ("oracle",)
 TIMING = ("wall_s", "runtime_s", "replan_ms_mean", "replan_ms_p95")
 
 
@@ -205,24 +207,27 @@ def online(tmp: Path, seeds: int) -> list[str]:
         "(SIGKILL) while it ran a task, 5 s in. Rows compared on every column but the times "
         f"(`wall_s`, `replan_ms_*`); {busy}.",
         "",
-        "| engine | runs | distinct runs | rows equal to the local engine's | wall s |",
-        "|---|---|---|---|---|",
+        "| engine | runs | distinct runs | rows equal to the local engine's, deterministic "
+        "policies | the same, oracle (a 1 s polish) | wall s |",
+        "|---|---|---|---|---|---|",
     ]
     runs = (("local", "on_local"), ("ray", "on_ray"), ("ray, a worker killed", "on_kill"))
+    differ = {}
     for name, folder in runs:
         rows = _measures(tmp / folder / "online.csv")
         keys = {(r["policy"], r["hidden"], r["seed"]) for r in rows}
-        equal = sum(a == b for a, b in zip(rows, local, strict=False))
-        lines.append(f"| {name} | {len(rows)} | {len(keys)} | {equal} / {len(local)} | "
-                     f"{wall[name]:.1f} |")  # fmt: skip
+        pairs = list(zip(rows, local, strict=True))
+        fixed = [a == b for a, b in pairs if b["policy"] not in TIMED]
+        timed = [a == b for a, b in pairs if b["policy"] in TIMED]
+        differ[name] = [(b["policy"], b["hidden"], b["seed"]) for a, b in pairs if a != b]
+        lines.append(
+            f"| {name} | {len(rows)} | {len(keys)} | {sum(fixed)} / {len(fixed)} | "
+            f"{sum(timed)} / {len(timed)} | {wall[name]:.1f} |"
+        )
     lines += ["", f"Worker processes killed: {len(killed)} (pid {killed})."]
-    differ = [
-        (a["policy"], a["hidden"], a["seed"])
-        for a, b in zip(_measures(tmp / "on_ray" / "online.csv"), local, strict=False)
-        if a != b
-    ]
-    if differ:
-        lines += ["", f"Rows that differ between the engines: {differ}."]
+    for name, rows in differ.items():
+        if rows:
+            lines += ["", f"Rows of `{name}` that differ from the local engine's: {rows}."]
     per = (wall["ray"] - wall["local"]) / len(local)
     lines += [
         "",
