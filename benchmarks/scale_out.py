@@ -1,12 +1,12 @@
 """Scale-out on this machine: data-parallel training and the benches on a Ray cluster.
 
-    python benchmarks/scale_out.py [--steps 300] [--seeds 5] [--data DIR]
+    python benchmarks/scale_out.py [--steps 300] [--big-steps 100] [--seeds 5] [--data DIR]
 
 Measures, on the machine it runs on:
 
 - ``torchrun --nproc-per-node 1`` and ``2`` training the default recipe for ``--steps`` steps
   (the same command line but for the process count): instances per second and the two
-  validation curves side by side;
+  validation curves side by side; the same with 64 instances a step for ``--big-steps``;
 - a 2-process ``--quick`` run killed (SIGKILL) after its checkpoint at step >= 50 and resumed,
   against the same run unbroken: final validation and weights;
 - ``halo bench online`` on the (10, 100) Table II cell with ``--seeds`` seeds, on the local
@@ -75,44 +75,56 @@ def _same_weights(a: Path, b: Path) -> bool:
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
-def ddp_throughput(tmp: Path, steps: int) -> tuple[list[str], dict]:
-    logs, walls = {}, {}
+def _train(tmp: Path, procs: int, extra: list[str]) -> tuple[float, list[dict]]:
+    out = tmp / f"train_{procs}_{'_'.join(extra)}"
+    cmd = [*TORCHRUN, "--nproc-per-node", str(procs), "-m", "halo_vrp", "train"]
+    wall = _run([*cmd, "--config", "default", *extra, "--output-dir", str(out)])
+    return wall, _rows(out / "log.csv")
+
+
+def ddp_throughput(tmp: Path, steps: int, big_steps: int) -> list[str]:
     busy = _busy()
-    for procs in (1, 2):
-        out = tmp / f"train_{procs}"
-        cmd = [*TORCHRUN, "--nproc-per-node", str(procs), "-m", "halo_vrp", "train"]
-        cmd += ["--config", "default", "--steps", str(steps), "--output-dir", str(out)]
-        walls[procs] = _run(cmd)
-        logs[procs] = _rows(out / "log.csv")
-    one, two = logs[1][-1], logs[2][-1]
-    r1, r2 = float(one["instances_per_s"]), float(two["instances_per_s"])
+    setups = {
+        f"--steps {steps}": ["--steps", str(steps)],
+        f"--steps {big_steps} --batch-size 64": ["--steps", str(big_steps), "--batch-size", "64"],
+    }
+    runs = {(name, p): _train(tmp, p, extra) for name, extra in setups.items() for p in (1, 2)}
     lines = [
         "## Data-parallel training: `torchrun --nproc-per-node P`, P = 1 and 2",
         "",
-        f"`torchrun --standalone --nproc-per-node P -m halo_vrp train --config default "
-        f"--steps {steps} --output-dir DIR`: the default recipe (16 instances of 100 tasks, 10 "
-        "or 5 robots, x 8 samples a step; one torch/numba thread per process). With 2 "
-        "processes each draws 8 of the 16 instances; rank 0 also validates (2 x 64 instances "
-        f"every 100 steps) while rank 1 waits at the next gradient exchange; {busy}.",
+        "`torchrun --standalone --nproc-per-node P -m halo_vrp train --config default OPTIONS "
+        "--output-dir DIR`: the default recipe (100 tasks, 10 or 5 robots, 8 samples per "
+        "instance, 16 instances a step unless `--batch-size`; one torch/numba thread per "
+        "process). With 2 processes each draws half of the step's instances; rank 0 also "
+        "validates (2 x 64 instances every 100 steps) while rank 1 waits at the next gradient "
+        f"exchange; {busy}.",
         "",
-        "| processes | instances / s (log.csv, training + validation) | command wall s "
-        "(with start-up) | speed-up |",
-        "|---|---|---|---|",
-        f"| 1 | {r1:.1f} | {walls[1]:.1f} | 1.00 |",
-        f"| 2 | {r2:.1f} | {walls[2]:.1f} | {r2 / r1:.2f} |",
+        "| OPTIONS | processes | instances / s (log.csv: training + validation) | command "
+        "wall s (with start-up) | speed-up |",
+        "|---|---|---|---|---|",
+    ]
+    for name in setups:
+        base = float(runs[(name, 1)][1][-1]["instances_per_s"])
+        for p in (1, 2):
+            wall, log = runs[(name, p)]
+            rate = float(log[-1]["instances_per_s"])
+            lines.append(f"| `{name}` | {p} | {rate:.1f} | {wall:.1f} | {rate / base:.2f} |")
+    one, two = runs[(f"--steps {steps}", 1)][1], runs[(f"--steps {steps}", 2)][1]
+    lines += [
         "",
-        "Curves (the two runs draw other instances, so they differ a little):",
+        f"Curves of the `--steps {steps}` runs (the two draw other instances, so they differ a "
+        "little):",
         "",
         "| step | train makespan, 1 / 2 | val centre, 1 / 2 | val multi, 1 / 2 |",
         "|---|---|---|---|",
     ]
-    for a, b in zip(logs[1], logs[2], strict=True):
+    for a, b in zip(one, two, strict=True):
         lines.append(
             f"| {a['step']} | {float(a['train_makespan']):.4f} / {float(b['train_makespan']):.4f}"
             f" | {float(a['val_centre']):.4f} / {float(b['val_centre']):.4f}"
             f" | {float(a['val_multi']):.4f} / {float(b['val_multi']):.4f} |"
         )
-    return lines, {"speedup": r2 / r1}
+    return lines
 
 
 def ddp_resume(tmp: Path, kill_at: int = 50) -> list[str]:
@@ -296,6 +308,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--big-steps", type=int, default=100, help="steps of the batch-64 runs")
     parser.add_argument("--data", help="the shared benchmark sets (default: the bench's own)")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT / "src"))
@@ -308,8 +321,7 @@ def main() -> None:
     lines = ["# Scale-out on this machine", "", *header(command), ""]
     lines += [f"{os.cpu_count()} cores; torch and numba one thread per process.", ""]
     try:
-        part, _ = ddp_throughput(tmp, args.steps)
-        lines += [*part, ""]
+        lines += [*ddp_throughput(tmp, args.steps, args.big_steps), ""]
         lines += [*ddp_resume(tmp), ""]
         start_cluster()
         lines += [*online(tmp, args.seeds), ""]
