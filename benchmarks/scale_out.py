@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import resource
 import shlex
 import shutil
 import signal
@@ -58,6 +59,27 @@ def _busy() -> str:
     return f"load average before this part: {os.getloadavg()[0]:.2f} (1 min)"
 
 
+class Others:
+    """CPU seconds the machine spent outside this script's own child processes while the
+    block ran (from ``/proc/stat`` less ``RUSAGE_CHILDREN``): other work on the cores, which
+    the timings of the block then share them with. Ray's daemons count as others."""
+
+    @staticmethod
+    def _now() -> tuple[float, float]:
+        fields = Path("/proc/stat").read_text().split("\n")[0].split()[1:]
+        busy = sum(int(v) for i, v in enumerate(fields) if i not in (3, 4))  # not idle, iowait
+        own = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return busy / os.sysconf("SC_CLK_TCK"), own.ru_utime + own.ru_stime
+
+    def __enter__(self) -> Others:
+        self._start = self._now()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        (b0, o0), (b1, o1) = self._start, self._now()
+        self.seconds = max(0.0, (b1 - b0) - (o1 - o0))
+
+
 def _rows(path: Path) -> list[dict]:
     with path.open() as f:
         return list(csv.DictReader(f))
@@ -88,7 +110,12 @@ def ddp_throughput(tmp: Path, steps: int, big_steps: int) -> list[str]:
         f"--steps {steps}": ["--steps", str(steps)],
         f"--steps {big_steps} --batch-size 64": ["--steps", str(big_steps), "--batch-size", "64"],
     }
-    runs = {(name, p): _train(tmp, p, extra) for name, extra in setups.items() for p in (1, 2)}
+    runs, others = {}, {}
+    for name, extra in setups.items():
+        for p in (1, 2):
+            with Others() as other:
+                runs[(name, p)] = _train(tmp, p, extra)
+            others[(name, p)] = other.seconds
     lines = [
         "## Data-parallel training: `torchrun --nproc-per-node P`, P = 1 and 2",
         "",
@@ -100,15 +127,18 @@ def ddp_throughput(tmp: Path, steps: int, big_steps: int) -> list[str]:
         f"exchange; {busy}.",
         "",
         "| OPTIONS | processes | instances / s (log.csv: training + validation) | command "
-        "wall s (with start-up) | speed-up |",
-        "|---|---|---|---|---|",
+        "wall s (with start-up) | speed-up | CPU s of other processes meanwhile |",
+        "|---|---|---|---|---|---|",
     ]
     for name in setups:
         base = float(runs[(name, 1)][1][-1]["instances_per_s"])
         for p in (1, 2):
             wall, log = runs[(name, p)]
             rate = float(log[-1]["instances_per_s"])
-            lines.append(f"| `{name}` | {p} | {rate:.1f} | {wall:.1f} | {rate / base:.2f} |")
+            lines.append(
+                f"| `{name}` | {p} | {rate:.1f} | {wall:.1f} | {rate / base:.2f} | "
+                f"{others[(name, p)]:.1f} |"
+            )
     one, two = runs[(f"--steps {steps}", 1)][1], runs[(f"--steps {steps}", 2)][1]
     lines += [
         "",
@@ -199,13 +229,20 @@ def online(tmp: Path, seeds: int) -> list[str]:
     args += ["--no-faults", "--policies", POLICIES]
     ray = ["--engine", "ray", "--address", ADDRESS]
     busy = _busy()
-    wall = {"local": _run([*args, "--jobs", "2", "--output-dir", str(tmp / "on_local")])}
-    wall["ray"] = _run([*args, *ray, "--output-dir", str(tmp / "on_ray")])
+    others = {}
+    with Others() as other:
+        wall = {"local": _run([*args, "--jobs", "2", "--output-dir", str(tmp / "on_local")])}
+    others["local"] = other.seconds
+    with Others() as other:
+        wall["ray"] = _run([*args, *ray, "--output-dir", str(tmp / "on_ray")])
+    others["ray"] = other.seconds
     stop, killed = threading.Event(), []
     thread = threading.Thread(target=_killer, args=(stop, killed, 5.0))
     thread.start()
     try:
-        wall["ray, a worker killed"] = _run([*args, *ray, "--output-dir", str(tmp / "on_kill")])
+        with Others() as other:
+            wall["ray, a worker killed"] = _run([*args, *ray, "--output-dir", str(tmp / "on_kill")])
+        others["ray, a worker killed"] = other.seconds
     finally:
         stop.set()
         thread.join()
@@ -220,8 +257,9 @@ def online(tmp: Path, seeds: int) -> list[str]:
         f"(`wall_s`, `replan_ms_*`); {busy}.",
         "",
         "| engine | runs | distinct runs | rows equal to the local engine's, deterministic "
-        "policies | the same, oracle (a 1 s polish) | wall s |",
-        "|---|---|---|---|---|---|",
+        "policies | the same, oracle (a 1 s polish) | wall s | CPU s of other processes "
+        "meanwhile (not told apart from Ray's own workers: local only) |",
+        "|---|---|---|---|---|---|---|",
     ]
     runs = (("local", "on_local"), ("ray", "on_ray"), ("ray, a worker killed", "on_kill"))
     differ = {}
@@ -234,7 +272,8 @@ def online(tmp: Path, seeds: int) -> list[str]:
         differ[name] = [(b["policy"], b["hidden"], b["seed"]) for a, b in pairs if a != b]
         lines.append(
             f"| {name} | {len(rows)} | {len(keys)} | {sum(fixed)} / {len(fixed)} | "
-            f"{sum(timed)} / {len(timed)} | {wall[name]:.1f} |"
+            f"{sum(timed)} / {len(timed)} | {wall[name]:.1f} | "
+            + (f"{others[name]:.1f} |" if name == "local" else " |")
         )
     lines += ["", f"Worker processes killed: {len(killed)} (pid {killed})."]
     for name, rows in differ.items():
