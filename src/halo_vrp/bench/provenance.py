@@ -6,24 +6,21 @@ import subprocess
 from pathlib import Path
 
 
+def _git(*args: str) -> str:
+    root = Path(__file__).resolve().parents[3]
+    done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+    if done.returncode:
+        raise OSError(done.stderr.strip())
+    return done.stdout.strip()
+
+
 def commit() -> str:
     """The checked-out commit of the repository holding this package (``+dirty`` when the
     work tree differs from it), or ``unknown`` outside a git checkout."""
-    root = Path(__file__).resolve().parents[3]
     try:
-        head = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
+        head = _git("rev-parse", "--short=12", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
+    except OSError:  # no git, or not a checkout
         return "unknown"
     return head + ("+dirty" if dirty else "")
 
