@@ -372,3 +372,18 @@ def test_rally_changes_only_the_ending_without_beacon():
     world = World(cfg, HaloOnline(), beacon=True, trace=True)
     world.run()
     assert not any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)
+
+
+def test_a_crashed_robot_in_sight_is_silent():
+    """halo-local cannot tell a crashed robot from a silent one: both are in sight, unheard."""
+    from halo_vrp.online.world import Scenario, World
+
+    cfg = SimConfig(3, 10, comm_radius=0.0, obs_radius=0.3, seed=0)
+    depots = np.array([[0.5, 0.5], [0.6, 0.5], [0.95, 0.95]])
+    tasks = np.random.default_rng(0).random((10, 2))
+    scenario = Scenario(depots, tasks, np.array([np.inf, 0.0, np.inf]))  # robot 1 never moves
+    world = World(cfg, HaloOnline(prior=None), beacon=True, scenario=scenario)
+    world.begin_step()
+    view = world._view(0, np.ones(10, dtype=bool), heard=[])
+    assert not world.alive[1]
+    assert view.silent_positions.tolist() == [[0.6, 0.5]]  # robot 2 is out of sight

@@ -86,6 +86,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             samples=args.samples,
             model=args.model,
             load_rounds=args.load_rounds,
+            threads=args.threads,
         )
         io.write_json(out / f"{inst.name}.json", sol)
         if args.sol:
@@ -203,7 +204,7 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
 
         result = oracle_result(config, trace=want_trace)
     else:
-        result = simulate(config, args.policy, trace=want_trace)
+        result = simulate(config, args.policy, trace=want_trace, threads=args.threads)
     Path(args.json).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
     if args.trace:
         result.write_trace(args.trace)
@@ -289,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default="default", help="halo: default, paper, online or a .pt")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--output-dir", required=True)
+    p.add_argument(
+        "--threads",
+        type=_positive_int,
+        help="numba and torch threads (default: 1 below 200 tasks, else every core)",
+    )
     p.add_argument("--sol", action="store_true", help="also write VRPLIB .sol files")
     p.add_argument("--plot", action="store_true", help="also write a PNG of the routes")
     p.set_defaults(func=_cmd_solve)
@@ -344,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", required=True, help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
     p.add_argument("--gif", help="also write an animation of the run (.gif)")
+    p.add_argument(
+        "--threads", type=_positive_int, default=1, help="numba and torch threads (default: 1)"
+    )
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("bench", help="benchmark suites")

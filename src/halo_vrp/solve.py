@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
+from halo_vrp.threads import pools, solve_threads
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,10 @@ class SolveOptions:
     load_rounds
         HALO: rounds of load feedback before decoding; ``None``: the decoder's default
         (:data:`halo_vrp.policy.LOAD_ROUNDS`), 0: none.
+    threads
+        numba and torch threads of the solve; ``None``: one below
+        :data:`halo_vrp.threads.SERIAL_BELOW_TASKS` tasks, else every core
+        (:func:`halo_vrp.threads.solve_threads`). The solution does not depend on it.
     """
 
     time_limit_s: float = 10.0
@@ -36,6 +41,7 @@ class SolveOptions:
     samples: int = 1
     model: str = "default"
     load_rounds: int | None = None
+    threads: int | None = None
 
     def __post_init__(self) -> None:
         if not self.time_limit_s > 0:
@@ -44,6 +50,8 @@ class SolveOptions:
             raise HaloError(f"samples must be at least 1, got {self.samples}")
         if self.load_rounds is not None and self.load_rounds < 0:
             raise HaloError(f"load rounds must be non-negative, got {self.load_rounds}")
+        if self.threads is not None and self.threads < 1:
+            raise HaloError(f"threads must be at least 1, got {self.threads}")
 
 
 def _ortools(instance: Instance, opts: SolveOptions) -> Solution:
@@ -142,13 +150,15 @@ def solve(
         raise HaloError(f"polish time must be >= 0, got {polish_s}")
     opts = SolveOptions(**options)
     _warm_up(method, opts.model, polish_s > 0)
-    start = time.perf_counter()
-    solution = _run(instance, method, opts, polish_s)
+    with pools(solve_threads(instance.num_tasks, opts.threads)):
+        start = time.perf_counter()
+        solution = _run(instance, method, opts, polish_s)
+        solution.validate()
+        elapsed = time.perf_counter() - start
     name = solution.method or method
     if polish_s > 0:
         name = f"{name}+polish"
-    solution.validate()
     solution.method = name
-    solution.runtime_s = time.perf_counter() - start
+    solution.runtime_s = elapsed
     solution.seed = opts.seed
     return solution

@@ -101,7 +101,7 @@ class Sensing:
         did not need. All (robot, robot) sightings are handled at once, as in :meth:`sense`.
         """
         t, dt = self.t, self.config.dt
-        near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
+        near = self._fleet_tree().query_ball_point(self.pos[alive], self.config.obs_radius)
         counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
         js = np.fromiter(chain.from_iterable(near), dtype=np.int64, count=int(counts.sum()))
         who = np.repeat(alive, counts)

@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.contract import Policy
 from halo_vrp.online.registry import get_policy
 from halo_vrp.online.result import Outcome, SimResult, Trace
 from halo_vrp.online.scenario import Scenario
 from halo_vrp.online.world import World
+from halo_vrp.threads import pools
 
 
-def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) -> SimResult:
+def simulate(
+    config: SimConfig, policy: Policy | str, *, trace: bool = False, threads: int = 1
+) -> SimResult:
     """Run the mission of ``config`` under ``policy`` with and without the beacon.
 
     The two endings (see :mod:`halo_vrp.online.world`) are two worlds over the same scenario
@@ -33,20 +37,26 @@ def simulate(config: SimConfig, policy: Policy | str, *, trace: bool = False) ->
         (:mod:`halo_vrp.online.registry`).
     trace
         Keep waypoints and completions (see :class:`~halo_vrp.online.result.Trace`).
+    threads
+        numba and torch threads (:func:`halo_vrp.threads.pools`): one by default, as every
+        replan is small (:mod:`halo_vrp.threads`). The outcome does not depend on it.
     """
     if isinstance(policy, str):
         policy = get_policy(policy)
-    policy.warm_up()
-    scenario = Scenario.sample(config)
-    if trace or not policy.stateless:
-        with_beacon = World(
-            config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
-        ).run()
-        local = World(
-            config, policy, beacon=False, trace=trace and not config.beacon, scenario=scenario
-        ).run()
-    else:
-        with_beacon, local = _run_forked(config, policy, scenario)
+    if threads < 1:
+        raise HaloError(f"threads must be at least 1, got {threads}")
+    with pools(threads):
+        policy.warm_up()
+        scenario = Scenario.sample(config)
+        if trace or not policy.stateless:
+            with_beacon = World(
+                config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
+            ).run()
+            local = World(
+                config, policy, beacon=False, trace=trace and not config.beacon, scenario=scenario
+            ).run()
+        else:
+            with_beacon, local = _run_forked(config, policy, scenario)
     main = with_beacon if config.beacon else local
     ms = np.asarray(main.replan_ms)
     return SimResult(

@@ -118,6 +118,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
         self.heard_sig: list[tuple] = [() for _ in range(m)]
         self.replan_ms: list[float] = []
         self.frames: list[dict] | None = [] if trace else None
+        self._tree, self._tree_t = None, None  # _fleet_tree's cache
         self.orders = policy.standing_orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
@@ -160,10 +161,10 @@ class World(Sensing, Radio, Motion, MissionEnd):
         np.fill_diagonal(links, False)
         silent_pos = silent_dep = np.zeros((0, 2))
         if self.policy.uses_silent:
-            seen = cKDTree(self.pos[self._alive]).query_ball_point(
-                self.pos[i], self.config.obs_radius
-            )
-            quiet = sorted(set(self._alive[seen].tolist()) - set(nb.tolist()) - {i})
+            # every robot in sight that was not heard, crashed ones included: a crashed robot
+            # looks like a silent one (the ego robot cannot tell them apart)
+            seen = self._fleet_tree().query_ball_point(self.pos[i], self.config.obs_radius)
+            quiet = sorted(set(seen) - set(nb.tolist()) - {i})
             silent_pos, silent_dep = self.pos[quiet], self.depots[quiet]
         return RobotView(
             time=self.t,
@@ -227,6 +228,12 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.claim_by[i, plan] = i
             self.claim_t[i, plan] = self.t
             self.heard_sig[i] = sig
+
+    def _fleet_tree(self) -> cKDTree:
+        """A KD-tree over every robot's position (crashed ones included), built once a step."""
+        if self._tree_t != self.t:
+            self._tree, self._tree_t = cKDTree(self.pos), self.t
+        return self._tree
 
     # ---------------------------------------------------------------- run
     def run(self) -> Outcome:

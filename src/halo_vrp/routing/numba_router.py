@@ -396,49 +396,65 @@ def _solve_one(pts, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
     return _path_length(d, tour)
 
 
+@nb.njit(cache=True, fastmath=True)
+def _route_chunk(
+    ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks, max_kicks,
+    k_nb, seed, order, length,
+):  # fmt: skip
+    """Route problems ``ch, ch + n_chunks, ...`` of the batch into ``order`` and ``length``.
+
+    Problems are dealt out round-robin to a few chunks per thread, each with its own scratch:
+    allocating per problem cost as much as routing a ten-task tour.
+    """
+    b = tasks.shape[0]
+    m_max = 0
+    for g in range(ch, b, n_chunks):
+        m_max = max(m_max, counts[g] + 2)
+    fbuf = np.empty(m_max * m_max + 2 * m_max)
+    ibuf = np.empty(m_max * min(k_nb, m_max) + 5 * m_max + 1, dtype=np.int64)
+    bbuf = np.empty(2 * m_max, dtype=np.bool_)
+    pts_buf = np.empty((m_max, 2))
+    for g in range(ch, b, n_chunks):
+        c = counts[g]
+        if c == 0:
+            continue
+        pts = pts_buf[: c + 2]
+        pts[0] = starts[g]
+        pts[1 : c + 1] = tasks[g, :c]
+        pts[c + 1] = ends[g]
+        if kicks >= 0:
+            k = kicks
+        elif c < kick_min_tasks:
+            k = 0
+        else:
+            k = min(max_kicks, int(kicks_per_task * c))
+        max_seg = max(1, min(50, c // 3))
+        length[g] = _solve_one(pts, k, max_seg, k_nb, seed + g, order[g], fbuf, ibuf, bbuf)
+
+
 @nb.njit(parallel=True, cache=True, fastmath=True)
-def _route_batch(
-    starts,
-    ends,
-    tasks,
-    counts,
-    kicks,
-    kicks_per_task,
-    kick_min_tasks,
-    max_kicks,
-    k_nb,
-    seed,
-    n_chunks,
-):
+def _route_batch(starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks,
+                 max_kicks, k_nb, seed, n_chunks):  # fmt: skip
+    """The batch's routes and lengths, chunks in parallel (:func:`_route_chunk`)."""
     b, n = tasks.shape[0], tasks.shape[1]
     order = np.full((b, n), -1, dtype=np.int64)
     length = np.zeros(b)
-    # Problems are dealt out round-robin to a few chunks per thread, each with its own scratch:
-    # allocating per problem cost as much as routing a ten-task tour.
     for ch in nb.prange(n_chunks):
-        m_max = 0
-        for g in range(ch, b, n_chunks):
-            m_max = max(m_max, counts[g] + 2)
-        fbuf = np.empty(m_max * m_max + 2 * m_max)
-        ibuf = np.empty(m_max * min(k_nb, m_max) + 5 * m_max + 1, dtype=np.int64)
-        bbuf = np.empty(2 * m_max, dtype=np.bool_)
-        pts_buf = np.empty((m_max, 2))
-        for g in range(ch, b, n_chunks):
-            c = counts[g]
-            if c == 0:
-                continue
-            pts = pts_buf[: c + 2]
-            pts[0] = starts[g]
-            pts[1 : c + 1] = tasks[g, :c]
-            pts[c + 1] = ends[g]
-            if kicks >= 0:
-                k = kicks
-            elif c < kick_min_tasks:
-                k = 0
-            else:
-                k = min(max_kicks, int(kicks_per_task * c))
-            max_seg = max(1, min(50, c // 3))
-            length[g] = _solve_one(pts, k, max_seg, k_nb, seed + g, order[g], fbuf, ibuf, bbuf)
+        _route_chunk(ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task,
+                     kick_min_tasks, max_kicks, k_nb, seed, order, length)  # fmt: skip
+    return order, length
+
+
+@nb.njit(cache=True, fastmath=True)
+def _route_batch_serial(starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks,
+                        max_kicks, k_nb, seed, n_chunks):  # fmt: skip
+    """:func:`_route_batch` on the calling thread alone: no thread pool is woken."""
+    b, n = tasks.shape[0], tasks.shape[1]
+    order = np.full((b, n), -1, dtype=np.int64)
+    length = np.zeros(b)
+    for ch in range(n_chunks):
+        _route_chunk(ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task,
+                     kick_min_tasks, max_kicks, k_nb, seed, order, length)  # fmt: skip
     return order, length
 
 
@@ -491,7 +507,11 @@ class NumbaRouter:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Order each problem's tasks; see :class:`halo_vrp.routing.base.Router`."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
-        return _route_batch(
+        # one thread (threads.pools, or NUMBA_NUM_THREADS=1): the serial kernel, whose result
+        # is the same, without waking numba's thread pool
+        threads = nb.get_num_threads()
+        kernel = _route_batch if threads > 1 else _route_batch_serial
+        return kernel(
             starts,
             ends,
             tasks,
@@ -502,5 +522,5 @@ class NumbaRouter:
             int(self.max_kicks),
             int(self.neighbours),
             int(self.seed),
-            max(1, min(len(counts), 4 * nb.get_num_threads())),
+            max(1, min(len(counts), 4 * threads)),
         )
