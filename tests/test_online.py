@@ -459,3 +459,15 @@ def test_messages_carry_when_tasks_were_done():
     # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
     assert world.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
     assert world.known_done[2, 4]
+
+
+def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
+    from halo_vrp.online import world
+
+    cfg = SimConfig(**SMALL)
+    need = world.knowledge_bytes(cfg.num_robots, cfg.num_tasks, 1)
+    monkeypatch.setattr(world, "available_bytes", lambda: need - 1)
+    with pytest.raises(HaloError, match="4 robots and 30 tasks needs about"):
+        simulate(cfg, OwnRoute())
+    monkeypatch.setattr(world, "available_bytes", lambda: 100 * need)
+    assert simulate(cfg, OwnRoute()).complete

@@ -413,6 +413,9 @@ def main(argv: list[str] | None = None) -> int:
     except HaloError as exc:
         print(f"halo: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("halo: error: out of memory (try a smaller instance or mission)", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("halo: interrupted", file=sys.stderr)
         return 130

@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
@@ -63,6 +64,31 @@ def _member(robots: np.ndarray, among: np.ndarray, m: int) -> np.ndarray:
     table = np.zeros(m + 1, dtype=bool)  # entry m: index -1
     table[np.asarray(among, dtype=np.int64)] = True
     return table[robots]
+
+
+@nb.njit(cache=True)
+def _cheapest_insertion(points: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Each point's cheapest insertion cost into the polyline ``path``, shape ``(q,)``.
+
+    ``points``: shape ``(q, 2)``; ``path``: shape ``(L + 2, 2)``. The cost of inserting ``x``
+    between ``a`` and ``b`` is ``|x - a| + |x - b| - |b - a|``. Compiled: late in a large run a
+    robot knows thousands of others' tasks, and the ``(q, L + 1)`` arrays numpy built for this
+    at every replan were a sixth of the run.
+    """
+    out = np.empty(len(points))
+    for j in range(len(points)):
+        x, y = points[j, 0], points[j, 1]
+        best = np.inf
+        for e in range(len(path) - 1):
+            ax, ay, bx, by = path[e, 0], path[e, 1], path[e + 1, 0], path[e + 1, 1]
+            c = (
+                math.hypot(x - ax, y - ay)
+                + math.hypot(x - bx, y - by)
+                - math.hypot(bx - ax, by - ay)
+            )
+            best = min(best, c)
+        out[j] = best
+    return out
 
 
 PRIORS = ("halo", "sweep")
@@ -293,14 +319,10 @@ class HaloOnline(Policy):
             path = np.concatenate(
                 [view.position[None], view.task_positions[route], view.depot[None]]
             )
-            a, b = path[:-1], path[1:]  # (L+1, 2) legs
-            rest = np.setdiff1d(np.arange(len(view.task_ids)), mine)
-            x = view.task_positions[rest][:, None]  # (q, 1, 2)
-            cost = (
-                np.hypot(*(x - a).transpose(2, 0, 1))
-                + np.hypot(*(x - b).transpose(2, 0, 1))
-                - np.hypot(*(b - a).T)
-            ).min(axis=1)
+            taken = np.zeros(len(view.task_ids), dtype=bool)
+            taken[mine] = True
+            rest = np.flatnonzero(~taken)
+            cost = _cheapest_insertion(view.task_positions[rest], path)
             # in units of the mean task spacing, so the rule scales with the task count
             extra = rest[cost < self.on_the_way / math.sqrt(max(view.num_tasks, 1))]
             if len(extra):

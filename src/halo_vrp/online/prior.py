@@ -26,6 +26,12 @@ import numpy as np
 
 from halo_vrp.errors import HaloError
 
+# The network allocates the virtual tasks while robots x virtual tasks stays at most this; the
+# sweep beyond. Its pair features grow as that product: at 1,000 robots (10,000 virtual tasks)
+# the network took 62 s and 10.7 GB and built a 3.6x longer makespan than the sweep (1.233 vs
+# 0.339; both 0.145 polished), the sweep 27 s and 0.9 GB. 3M pairs is about 550 robots.
+NETWORK_MAX_PAIRS = 3_000_000
+
 
 def grid_side(num_robots: int) -> int:
     """Virtual tasks per side: about ten per robot, at least ten per side.
@@ -80,9 +86,10 @@ def roster_prior(
     """The roster prior of a fleet at ``depots`` (shape ``(M, 2)``) for ``num_tasks`` tasks.
 
     ``method``: the offline construction (``"halo"``: the shipped default network, greedy and
-    without load rounds, as the online results were measured; ``"sweep"``); ``iterations``:
-    min-max polish iterations after it (a count, not a time, so every robot gets the same
-    bits). Cached: in the simulator every robot computes the same.
+    without load rounds, as the online results were measured, up to
+    :data:`NETWORK_MAX_PAIRS` robot x virtual-task pairs, the sweep beyond; ``"sweep"``);
+    ``iterations``: min-max polish iterations after it (a count, not a time, so every robot
+    gets the same bits). Cached: in the simulator every robot computes the same.
     """
     depots = np.ascontiguousarray(depots, dtype=np.float64)
     if depots.ndim != 2 or depots.shape[1] != 2 or len(depots) == 0:
@@ -105,13 +112,13 @@ def _prior(
     ticks = (np.arange(side) + 0.5) / side
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
     instance = Instance(grid, depots, m)
-    if method == "halo":
+    if method == "halo" and m * len(grid) <= NETWORK_MAX_PAIRS:
         from halo_vrp.policy import allocate
         from halo_vrp.solve import halo_model
 
         solution = allocate(halo_model("default"), instance, load_rounds=0)
     else:
-        solution = METHODS[method](instance, SolveOptions())
+        solution = METHODS["sweep"](instance, SolveOptions())
     if iterations > 0:
         solution = polish(solution, time_limit_s=None, max_iterations=iterations)
     labels = np.full(len(grid), -1, dtype=np.int64)

@@ -27,6 +27,7 @@ exploration cell or home. Arrivals are resolved in time order: the first arrival
 from __future__ import annotations
 
 import copy
+import os
 import time as clock
 
 import numpy as np
@@ -44,6 +45,30 @@ from halo_vrp.online.scenario import ACTIVE, DONE, HIDDEN, Scenario
 from halo_vrp.online.sensing import Sensing
 
 __all__ = ["ACTIVE", "DONE", "HIDDEN", "Outcome", "Scenario", "World"]
+
+
+def knowledge_bytes(m: int, n: int, cells: int) -> int:
+    """About the peak memory of the fleet's knowledge in a run of ``m`` robots, ``n`` tasks and
+    ``cells`` coverage cells, in bytes.
+
+    Per robot and task: ``known``, ``known_done``, ``planned_for`` (1 byte each), ``done_t``,
+    ``claim_by``, ``claim_t`` (8 each); per robot pair 25 bytes, per robot and cell 8. A run
+    holds the world, a fork of it (:func:`halo_vrp.online.simulate`) and a step's copy of the
+    senders' rows (:meth:`~halo_vrp.online.radio.Radio.deliver`): three times that.
+    """
+    return 3 * (27 * m * n + 25 * m * m + 8 * m * cells)
+
+
+def available_bytes() -> int:
+    """Memory this process may still take, in bytes (Linux ``MemAvailable``, else free pages)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
 def _ids(seq) -> np.ndarray:
@@ -92,6 +117,12 @@ class World(Sensing, Radio, Motion, MissionEnd):
         m, n = config.num_robots, config.num_tasks
         self.depots, self.tasks, self.crash_times = sc.depots, sc.tasks, sc.crash_times
         self.grid = CoverageGrid(config.obs_radius)
+        need, have = knowledge_bytes(m, n, len(self.grid)), available_bytes()
+        if need > have:
+            raise HaloError(
+                f"a mission of {m} robots and {n} tasks needs about {need / 2**30:.1f} GiB for "
+                f"what the robots know; {have / 2**30:.1f} GiB is available"
+            )
         # the world's truth
         self.t = 0.0
         self.status = np.full(n, HIDDEN, dtype=np.int8)
