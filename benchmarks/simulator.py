@@ -9,7 +9,7 @@ process with ``PYTHONPATH=<tree>/src``, so it imports that tree's ``halo_vrp``:
 
 - simulator speed: ``simulate(SimConfig(num_robots=M, num_tasks=N, seed=s), policy)`` per
   fleet, policy and seed (300, 301, ...), at one thread (``NUMBA_NUM_THREADS``,
-  ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` = 1, as the issue measures): wall seconds of the
+  ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` = 1: one robot's computer): wall seconds of the
   whole call, world steps per second (every ``World.begin_step`` counted, both mission
   endings, the shared prefix once), peak RSS of the process (one process per run, so the peak
   is that run's), replan times and the outcomes (makespans equal, or the trees differ).

@@ -331,22 +331,19 @@ def test_guarded_split_never_lengthens_the_groups_longest_route():
 def test_traced_network_matches_the_eager_one():
     import torch
 
-    from halo_vrp.graph import build_graph
-    from halo_vrp.online.network import TRACED_MIN_TASKS, shipped_model, traced_forward
+    from halo_vrp.online.network import shipped_model, traced_min_tasks, traced_network
+    from halo_vrp.policy import log_probs
 
     for name in ("online",):
-        model, traced = shipped_model(name), traced_forward(name)
+        model, traced = shipped_model(name), traced_network(name)
         assert traced is not None
         rng = np.random.default_rng(5)
-        for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (9, 40), (4, 333)):
-            g = build_graph(
-                rng.random((1, m, 2)),
-                rng.random((1, m, 2)),
-                rng.random((1, n, 2)),
-                k=model.config.knn,
-            )
+        for m, n in ((2, traced_min_tasks(name)), (3, 12), (9, 40), (4, 333)):
+            starts, ends, tasks = (rng.random((1, k, 2)) for k in (m, m, n))
             with torch.inference_mode():
-                assert torch.equal(traced(g), model(g)), (name, m, n)
+                eager = log_probs(model, tasks, starts, ends, load_rounds=0)
+                x = (torch.from_numpy(a.astype(np.float32)) for a in (starts, ends, tasks))
+                assert torch.equal(traced(*x), eager), (name, m, n)
 
 
 class _NoRally(HaloOnline):

@@ -1,20 +1,17 @@
 """The allocator network as the online policies run it: shipped weights, traced, per group.
 
 Online the network splits the tasks of a small group of robots at almost every replan, so the
-per-call cost matters: the network runs traced (:func:`traced_forward`) through the same data
-path as offline (:func:`halo_vrp.policy.log_probs`, without load rounds).
+per-call cost matters: the graph builder and the network run as one trace
+(:func:`traced_network`) of what :func:`halo_vrp.policy.log_probs` runs without load rounds.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import fields
 from functools import cache
 
 import numpy as np
 import torch
-
-TRACED_MIN_TASKS = 2  # the traced network is used from this many tasks on (traced_forward)
 
 
 @cache
@@ -27,40 +24,51 @@ def shipped_model(name: str):
     return model
 
 
-@cache
-def traced_forward(name: str):
-    """``shipped_model(name)``'s forward traced by ``torch.jit.trace`` and frozen, or ``None``.
+def traced_min_tasks(name: str) -> int:
+    """The fewest tasks :func:`traced_network` is used for: one more than the graph's nearest
+    neighbours per task (below, the graph builder takes another branch)."""
+    return shipped_model(name).config.knn + 1
 
-    At batch 1 the network's forward is about 600 small ops, and in eager mode Python dispatch
-    is most of its ~8 ms; the frozen trace runs the same ops in 2.5x less time. The trace
-    records sizes as traced values, so it holds for any robot and task count except where
-    the forward branches on the task count in Python (no task; fewer than the two nearest
-    neighbours of the spacing estimate): it is used from :data:`TRACED_MIN_TASKS` tasks on.
-    It is checked against the eager model on shapes unlike the traced one, and not used on
-    any difference or if tracing fails (some custom checkpoint). Results are bit-identical.
+
+@cache
+def traced_network(name: str):
+    """``build_graph`` then ``shipped_model(name)``, traced by ``torch.jit.trace`` and frozen,
+    or ``None``.
+
+    At batch 1 the graph and the network are about 650 small ops, and in eager mode Python
+    dispatch is most of their cost; the frozen trace runs the same ops in 2.5x less time for the
+    network and 3x less for the graph (about 2.1 ms a call against 2.8 ms with the graph built
+    eagerly). The trace records sizes as traced values, so it holds for any robot and task
+    count except where Python branches on the task count: it is used from
+    :func:`traced_min_tasks` tasks on. It is checked against the eager path on shapes unlike
+    the traced one, and not used on any difference or if tracing fails (some custom
+    checkpoint). Results are bit-identical to :func:`halo_vrp.policy.log_probs` without load
+    rounds.
 
     Returns
     -------
     callable or None
-        ``GraphBatch -> log P`` of shape ``(B, N, M)``, as ``model(g)``.
+        ``(starts, ends, tasks) -> log P``: float32 tensors of shape ``(1, g, 2)``,
+        ``(1, g, 2)``, ``(1, k, 2)`` to ``(1, k, g)``.
     """
-    from halo_vrp.graph import GraphBatch, build_graph
+    from halo_vrp.graph import build_graph
 
     model = shipped_model(name)
-    names = [f.name for f in fields(GraphBatch)]
+    knn = model.config.knn
 
-    class _Forward(torch.nn.Module):
+    class _Network(torch.nn.Module):
         def __init__(self) -> None:
             super().__init__()
             self.net = model
 
-        def forward(self, *tensors):
-            return self.net(GraphBatch(*tensors))
+        def forward(self, starts, ends, tasks):
+            return self.net(build_graph(starts, ends, tasks, k=knn))
 
-    def graph(m: int, n: int, seed: int):
-        rng = np.random.default_rng(seed)
-        xy = rng.random((3, m + n, 2))
-        return build_graph(xy[None, 0, :m], xy[None, 1, :m], xy[None, 2, m:], k=model.config.knn)
+    def inputs(m: int, n: int, seed: int):
+        xy = np.random.default_rng(seed).random((3, m + n, 2)).astype(np.float32)
+        return tuple(
+            torch.from_numpy(a.copy()) for a in (xy[None, 0, :m], xy[None, 1, :m], xy[None, 2, m:])
+        )
 
     try:
         # the trace warns about those Python branches (the check below is what guards them),
@@ -68,18 +76,15 @@ def traced_forward(name: str):
         with torch.inference_mode(), warnings.catch_warnings():
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
             warnings.simplefilter("ignore", DeprecationWarning)
-            sample = graph(3, 24, 0)
-            traced = torch.jit.trace(
-                _Forward().eval(), tuple(getattr(sample, k) for k in names), check_trace=False
-            )
+            traced = torch.jit.trace(_Network().eval(), inputs(3, 24, 0), check_trace=False)
             traced = torch.jit.freeze(traced.eval())
-            for m, n, seed in ((2, TRACED_MIN_TASKS, 1), (7, 150, 2)):
-                g = graph(m, n, seed)
-                if not torch.equal(traced(*(getattr(g, k) for k in names)), model(g)):
+            for m, n, seed in ((2, traced_min_tasks(name), 1), (7, 150, 2), (1, 30, 3)):
+                x = inputs(m, n, seed)
+                if not torch.equal(traced(*x), model(build_graph(*x, k=knn))):
                     return None
     except Exception:  # noqa: BLE001 - any failure to trace just means the eager model
         return None
-    return lambda g: traced(*(getattr(g, k) for k in names))
+    return traced
 
 
 def group_split(
@@ -107,9 +112,15 @@ def group_split(
     from halo_vrp.policy import log_probs
 
     model = shipped_model(weights)
-    forward = traced_forward(weights) if len(tasks) >= TRACED_MIN_TASKS else None
+    traced = traced_network(weights) if len(tasks) >= traced_min_tasks(weights) else None
     with torch.inference_mode():
-        logp = log_probs(
-            model, tasks[None], starts[None], ends[None], load_rounds=0, forward=forward
-        )
+        if traced is None:
+            logp = log_probs(model, tasks[None], starts[None], ends[None], load_rounds=0)
+        else:
+            logp = traced(
+                *(
+                    torch.from_numpy(np.array(x[None], dtype=np.float32))
+                    for x in (starts, ends, tasks)
+                )
+            )
         return logp[0].argmax(-1).numpy()
