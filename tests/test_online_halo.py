@@ -331,14 +331,16 @@ def test_guarded_split_never_lengthens_the_groups_longest_route():
 def test_traced_network_matches_the_eager_one():
     import torch
 
-    from halo_vrp.online.network import shipped_model, traced_min_tasks, traced_network
+    from halo_vrp.online.network import TRACED_MIN_TASKS, shipped_model, traced_network
     from halo_vrp.policy import log_probs
 
     for name in ("online",):
-        model, traced = shipped_model(name), traced_network(name)
-        assert traced is not None
+        model = shipped_model(name)
+        assert traced_network(name, TRACED_MIN_TASKS - 1) is None
         rng = np.random.default_rng(5)
-        for m, n in ((2, traced_min_tasks(name)), (3, 12), (9, 40), (4, 333)):
+        for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (4, 9), (9, 40), (4, 333)):
+            traced = traced_network(name, n)
+            assert traced is not None
             starts, ends, tasks = (rng.random((1, k, 2)) for k in (m, m, n))
             with torch.inference_mode():
                 eager = log_probs(model, tasks, starts, ends, load_rounds=0)

@@ -45,7 +45,7 @@ import numpy as np
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
-from halo_vrp.online.network import group_split
+from halo_vrp.online.network import group_split, warm_up_network
 from halo_vrp.online.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router, route_allocation
 
@@ -163,7 +163,9 @@ class HaloOnline(Policy):
         return type(self.router) is NumbaRouter
 
     def warm_up(self) -> None:
-        """Load the weights and compile the router before any replan is timed."""
+        """Load and trace the weights and compile the router before any replan is timed."""
+        if self.uses_neighbours:
+            warm_up_network(self.weights)
         view = RobotView(
             time=0.0,
             robot=0,

@@ -24,14 +24,27 @@ def shipped_model(name: str):
     return model
 
 
-def traced_min_tasks(name: str) -> int:
-    """The fewest tasks :func:`traced_network` is used for: one more than the graph's nearest
-    neighbours per task (below, the graph builder takes another branch)."""
-    return shipped_model(name).config.knn + 1
+TRACED_MIN_TASKS = 3  # below, the network's spacing estimate branches: the eager path runs
+
+
+def _neighbours(name: str, n: int) -> int:
+    """The task-task edges per task of an ``n``-task graph (a Python branch of the builder)."""
+    return min(shipped_model(name).config.knn, n - 1)
+
+
+def traced_network(name: str, n: int):
+    """:func:`_traced` for graphs of ``n`` tasks, or ``None`` (too few tasks, or untraceable)."""
+    return _traced(name, _neighbours(name, n)) if n >= TRACED_MIN_TASKS else None
+
+
+def warm_up_network(name: str) -> None:
+    """Build every trace of ``name`` (one per edge count, about 0.3 s each) before a run."""
+    for n in range(TRACED_MIN_TASKS, shipped_model(name).config.knn + 2):
+        traced_network(name, n)
 
 
 @cache
-def traced_network(name: str):
+def _traced(name: str, kk: int):
     """``build_graph`` then ``shipped_model(name)``, traced by ``torch.jit.trace`` and frozen,
     or ``None``.
 
@@ -39,11 +52,12 @@ def traced_network(name: str):
     dispatch is most of their cost; the frozen trace runs the same ops in 2.5x less time for the
     network and 3x less for the graph (about 2.1 ms a call against 2.8 ms with the graph built
     eagerly). The trace records sizes as traced values, so it holds for any robot and task
-    count except where Python branches on the task count: it is used from
-    :func:`traced_min_tasks` tasks on. It is checked against the eager path on shapes unlike
-    the traced one, and not used on any difference or if tracing fails (some custom
-    checkpoint). Results are bit-identical to :func:`halo_vrp.policy.log_probs` without load
-    rounds.
+    count except where Python branches on the task count: the graph's ``kk`` task-task edges
+    per task (``min(knn, n - 1)``; one trace per value) and, below :data:`TRACED_MIN_TASKS`
+    tasks, the network's spacing estimate. Each trace is checked against the eager path on
+    shapes unlike the traced one, and not used on any difference or if tracing fails (some
+    custom checkpoint). Results are bit-identical to :func:`halo_vrp.policy.log_probs` without
+    load rounds.
 
     Returns
     -------
@@ -76,9 +90,11 @@ def traced_network(name: str):
         with torch.inference_mode(), warnings.catch_warnings():
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
             warnings.simplefilter("ignore", DeprecationWarning)
-            traced = torch.jit.trace(_Network().eval(), inputs(3, 24, 0), check_trace=False)
+            # the one task count with kk edges below knn, else any above it
+            sizes = [kk + 1] * 3 if kk < knn else [24, 150, 30]
+            traced = torch.jit.trace(_Network().eval(), inputs(3, sizes[0], 0), check_trace=False)
             traced = torch.jit.freeze(traced.eval())
-            for m, n, seed in ((2, traced_min_tasks(name), 1), (7, 150, 2), (1, 30, 3)):
+            for m, n, seed in ((2, sizes[1], 1), (7, sizes[2], 2), (1, sizes[0], 3)):
                 x = inputs(m, n, seed)
                 if not torch.equal(traced(*x), model(build_graph(*x, k=knn))):
                     return None
@@ -112,7 +128,7 @@ def group_split(
     from halo_vrp.policy import log_probs
 
     model = shipped_model(weights)
-    traced = traced_network(weights) if len(tasks) >= traced_min_tasks(weights) else None
+    traced = traced_network(weights, len(tasks))
     with torch.inference_mode():
         if traced is None:
             logp = log_probs(model, tasks[None], starts[None], ends[None], load_rounds=0)
