@@ -49,10 +49,10 @@ def _traced(name: str, kk: int):
     or ``None``.
 
     At batch 1 the graph and the network are about 650 small ops, and in eager mode Python
-    dispatch is most of their cost; the frozen trace runs the same ops in 2.5x less time for the
-    network and 3x less for the graph (about 2.1 ms a call against 2.8 ms with the graph built
-    eagerly). The trace records sizes as traced values, so it holds for any robot and task
-    count except where Python branches on the task count: the graph's ``kk`` task-task edges
+    dispatch is most of their cost; with the graph in the trace a group split of 3 robots and
+    40 tasks takes 1.41 ms against 1.74 ms with only the network traced (2 robots and 12 tasks:
+    1.15 against 2.20 ms). The trace records sizes as traced values, so it holds for any robot
+    and task count except where Python branches on the task count: the graph's ``kk`` edges
     per task (``min(knn, n - 1)``; one trace per value) and, below :data:`TRACED_MIN_TASKS`
     tasks, the network's spacing estimate. Each trace is checked against the eager path on
     shapes unlike the traced one, and not used on any difference or if tracing fails (some
