@@ -170,7 +170,11 @@ def _sim_tables(rows: list[dict], fleets, policies) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--against", default="b7c55bc", help="the commit to compare with")
+    parser.add_argument(
+        "--against",
+        default="b7c55bc",
+        help="the commit to compare with (default: b7c55bc, release 0.2.0)",
+    )
     parser.add_argument("--fleets", default="100x1000,300x3000", help="MxN,... robots x tasks")
     parser.add_argument("--policies", default="halo,own-route")
     parser.add_argument("--seeds", type=int, default=3, help="seeds 300, 301, ...")
