@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
-from halo_vrp.threads import pools, solve_threads
+from halo_vrp.threads import SERIAL_BELOW_TASKS, pools, solve_threads
 
 
 @dataclass(frozen=True)
@@ -122,14 +122,20 @@ def _warm_up(method: str, model: str, polish: bool) -> None:
     """Load weights and numba's compiled kernels once per process, before any clock starts.
 
     Like model loading, this one-off cost (about a second from numba's cache)
-    is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm.
+    is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm. It runs on
+    one thread and on every core: the router has a serial kernel and a parallel one
+    (:mod:`halo_vrp.threads`), each compiled or loaded on first use.
     """
     if method in ("ortools", "lkh"):
         return
     from halo_vrp.generate import generate
 
     tiny = generate(6, 2, seed=0, name="warm-up")
-    _run(tiny, method, SolveOptions(model=model, time_limit_s=0.01), 0.01 if polish else 0.0)
+    for threads in sorted({1, solve_threads(SERIAL_BELOW_TASKS)}):
+        with pools(threads):
+            _run(
+                tiny, method, SolveOptions(model=model, time_limit_s=0.01), 0.01 if polish else 0.0
+            )
 
 
 def solve(
