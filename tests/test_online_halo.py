@@ -328,26 +328,6 @@ def test_guarded_split_never_lengthens_the_groups_longest_route():
         assert longest["split"] <= min(longest["net"], longest["kept"]) + 1e-9
 
 
-def test_traced_network_matches_the_eager_one():
-    import torch
-
-    from halo_vrp.online.network import TRACED_MIN_TASKS, shipped_model, traced_network
-    from halo_vrp.policy import log_probs
-
-    for name in ("online",):
-        model = shipped_model(name)
-        assert traced_network(name, TRACED_MIN_TASKS - 1) is None
-        rng = np.random.default_rng(5)
-        for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (4, 9), (9, 40), (4, 333)):
-            traced = traced_network(name, n)
-            assert traced is not None
-            starts, ends, tasks = (rng.random((1, k, 2)) for k in (m, m, n))
-            with torch.inference_mode():
-                eager = log_probs(model, tasks, starts, ends, load_rounds=0)
-                x = (torch.from_numpy(a.astype(np.float32)) for a in (starts, ends, tasks))
-                assert torch.equal(traced(*x), eager), (name, m, n)
-
-
 class _NoRally(HaloOnline):
     """HALO whose robots wait at their depots in both worlds (no rally point)."""
 

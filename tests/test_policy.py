@@ -15,7 +15,9 @@ from halo_vrp.policy import (
     load_feedback,
     load_gains,
     log_probs,
+    turn_shifts,
 )
+from halo_vrp.routing.base import route_allocation
 from halo_vrp.routing.numba_router import NumbaRouter
 
 ROUTER = NumbaRouter(kicks=0)
@@ -26,37 +28,62 @@ def _net(name="default"):
     return HaloNet(ModelConfig.named(name)).eval()
 
 
-@pytest.mark.parametrize("decode", ["greedy", "sample"])
+@pytest.mark.parametrize("turns, samples", [(1, 0), (1, 4), (4, 0), (3, 2)])
 @pytest.mark.parametrize("depot", ["centre", "per-robot"])
-def test_valid_solution(decode, depot):
+def test_valid_solution(turns, samples, depot):
     inst = generate(40, 4, seed=1, depot=depot)
-    sol = allocate(_net(), inst, decode=decode, samples=4, seed=0, router=ROUTER)
+    sol = allocate(_net(), inst, turns=turns, samples=samples, seed=0, router=ROUTER)
     sol.validate()
     assert len(sol.routes) == 4
     assert sol.makespan() >= inst.lower_bound() - 1e-9
     assert sol.runtime_s > 0
     # the makespan recomputed from the routes equals the batched routing of the greedy lengths
-    if decode == "greedy":
-        plain = allocate(_net(), inst, router=ROUTER, load_rounds=0)
+    if turns == 1 and samples == 0:
+        assert sol.method == "halo-greedy"
+        plain = allocate(_net(), inst, turns=1, router=ROUTER, load_rounds=0)
         lengths = greedy_lengths(
             _net(), inst.tasks[None], inst.robot_starts[None], inst.robot_depots[None], ROUTER
         )
         assert plain.makespan() == pytest.approx(lengths.max())
 
 
-def test_best_of_k_not_worse_than_greedy():
+def test_more_decodes_never_worse_than_greedy():
     inst = generate(60, 5, seed=2)
     net = _net()
-    greedy = allocate(net, inst, router=ROUTER)
-    best = allocate(net, inst, decode="sample", samples=16, seed=3, router=ROUTER)
-    assert best.makespan() <= greedy.makespan() + 1e-12
+    greedy = allocate(net, inst, turns=1, router=ROUTER)
+    for turns, samples in ((1, 16), (4, 0), (8, 0), (4, 4)):
+        best = allocate(net, inst, turns=turns, samples=samples, seed=3, router=ROUTER)
+        # the trained anchors' argmax is among the allocations the best is chosen from
+        assert best.makespan() <= greedy.makespan() + 1e-12
+
+
+def test_turns_decode_the_network_under_turned_anchors():
+    inst = generate(60, 5, seed=2)
+    net = _net()
+    tasks, starts, ends = (
+        np.repeat(a[None], 4, 0) for a in (inst.tasks, inst.robot_starts, inst.robot_depots)
+    )
+    shift = turn_shifts(4)
+    assert torch.allclose(shift, torch.tensor([0.5, 0.75, 0.0, 0.25]))
+    with torch.inference_mode():
+        u = net.scores(build_graph(starts, ends, tasks), shift)
+        alone = [
+            net.scores(build_graph(starts[:1], ends[:1], tasks[:1]), shift[t : t + 1])
+            for t in range(4)
+        ]
+    # each turn is the network's own scores under that shift, and the turns differ
+    assert all(torch.allclose(u[t], alone[t][0], atol=1e-5) for t in range(4))
+    assert not torch.equal(u[0].argmax(-1), u[2].argmax(-1))
+    sol = allocate(net, inst, turns=4, load_rounds=0, router=ROUTER)
+    lengths, _ = route_allocation(ROUTER, tasks, u.argmax(-1).numpy(), starts, ends)
+    assert sol.makespan() == pytest.approx(lengths.max(1).min())
 
 
 def test_same_seed_same_result():
     inst = generate(50, 3, seed=4, depot="per-robot")
     net = _net()
-    a = allocate(net, inst, decode="sample", samples=8, seed=7, router=ROUTER)
-    b = allocate(net, inst, decode="sample", samples=8, seed=7, router=ROUTER)
+    a = allocate(net, inst, turns=2, samples=8, seed=7, router=ROUTER)
+    b = allocate(net, inst, turns=2, samples=8, seed=7, router=ROUTER)
     assert all(np.array_equal(x, y) for x, y in zip(a.routes, b.routes, strict=True))
 
 
@@ -71,8 +98,9 @@ def test_one_robot_and_empty():
 
 
 def test_bad_decode():
-    with pytest.raises(HaloError):
-        allocate(_net(), generate(5, 2), decode="beam")
+    for bad in (dict(turns=0), dict(samples=-1), dict(load_rounds=-1)):
+        with pytest.raises(HaloError):
+            allocate(_net(), generate(5, 2), **bad)
 
 
 def _graph(seed=11, b=4, m=5, n=60):
@@ -98,7 +126,12 @@ def test_load_feedback_keeps_the_best_estimated_allocation():
     with torch.inference_mode():
         u = net.scores(g)
         plain = masked_log_softmax(u, g)
-        fed = {r: masked_log_softmax(load_feedback(g, u, r), g) for r in (1, 5, 20)}
+        view = g.task_robot.transpose(1, 2)
+        xy = (g.task_xy, g.robot_xy, g.depot_xy)
+        fed = {
+            r: masked_log_softmax(load_feedback(u, *xy, view, g.robot_mask, r), g)
+            for r in (1, 5, 20)
+        }
     assert torch.equal(plain, net(g))
     # round 0 (the network alone) and every shorter schedule are among the allocations the best
     # is chosen from

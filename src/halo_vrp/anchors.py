@@ -30,10 +30,13 @@ def robot_anchors(
 
     ``shift`` (B,) in ``[0, 1)`` replaces the ``1/2`` of ``(rank_i + 1/2) / M``: it turns every
     anchor by the same fraction of a sector (of the task mass, for ``mass``), the way a sweep
-    tries several starting angles. Training always uses ``1/2``. ``spacing``: :func:`task_spacing`
-    of ``g`` when the caller has it already.
+    tries several starting angles. Training always uses ``1/2``. With a graph of batch 1,
+    ``shift`` (T,) gives the ``T`` turns of its anchors, shape ``(T, M)``. ``spacing``:
+    :func:`task_spacing` of ``g`` when the caller has it already.
     """
     rmask, tmask = g.robot_mask, g.task_mask
+    if shift is not None and shift.shape[0] != rmask.shape[0]:  # turns of one graph
+        rmask, tmask = rmask.expand(shift.shape[0], -1), tmask.expand(shift.shape[0], -1)
     m_real = rmask.sum(1, keepdim=True).clamp(min=1)
     centre = (g.robot_xy * rmask[..., None]).sum(1, keepdim=True) / m_real[..., None]
     off = g.robot_xy - centre
@@ -46,13 +49,14 @@ def robot_anchors(
     q = (rank + off_q) / m_real
     if mode == "index":
         return 2 * math.pi * q
-    theta = torch.where(tmask, angle(g.task_xy - centre), 10.0)
+    theta = torch.where(tmask, angle(g.task_xy - centre), 10.0)  # (B, N)
     theta, by_angle = torch.sort(theta, dim=1)
     n_real = tmask.sum(1, keepdim=True)
     if theta.shape[1] == 0:
         return 2 * math.pi * q
     if mode == "cost":
-        weight = torch.gather(route_share(g, centre, spacing), 1, by_angle)  # (B, N), padding 0
+        share = route_share(g, centre, spacing).expand(theta.shape[0], -1)
+        weight = torch.gather(share, 1, by_angle)  # (B, N), padding 0
         mid = weight.cumsum(1) - 0.5 * weight  # a task sits where its middle falls
         frac = mid / weight.sum(1, keepdim=True).clamp(min=1e-12)
         idx = torch.searchsorted(frac.contiguous(), q.contiguous())

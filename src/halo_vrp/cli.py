@@ -83,6 +83,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             polish_s=args.polish,
             time_limit_s=args.time_limit,
             seed=args.seed,
+            turns=args.turns,
             samples=args.samples,
             model=args.model,
             load_rounds=args.load_rounds,
@@ -280,7 +281,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(METHODS))
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
-    p.add_argument("--samples", type=_positive_int, default=1, help="halo: best of K samples")
+    p.add_argument(
+        "--turns",
+        type=_positive_int,
+        metavar="T",
+        help="halo: anchor turns decoded, the best kept (default 4; 1: greedy)",
+    )
+    p.add_argument(
+        "--samples",
+        type=_nonneg_int,
+        default=0,
+        metavar="K",
+        help="halo: allocations sampled from each turn besides its argmax (default 0)",
+    )
     p.add_argument(
         "--load-rounds",
         type=_nonneg_int,

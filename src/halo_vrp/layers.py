@@ -50,7 +50,9 @@ class DenseGAT(nn.Module):
     ``a_i = concat_h sum_j alpha_ij W_s h_j + b``.
 
     Shapes: ``h_dst`` (B, D, d), ``h_src`` (B, S, d), ``adj`` (B, D, S) bool, ``edge``
-    (B, D, S, e) or None -> (B, D, d). Destinations without sources get ``b``.
+    (B, D, S, e) or None -> (B, D, d); the sources, ``adj`` and ``edge`` may have batch 1 (one
+    graph's tasks heard by several copies of its robots). Destinations without sources get
+    ``b``.
     """
 
     def __init__(self, d: int, heads: int, dynamic: bool, edge_dim: int = 0) -> None:
@@ -69,16 +71,21 @@ class DenseGAT(nn.Module):
     ) -> torch.Tensor:
         b, nd, _ = h_dst.shape
         ns = h_src.shape[1]
-        xs = self.w_s(h_src).view(b, ns, self.h, self.c)
+        xs = self.w_s(h_src).view(h_src.shape[0], ns, self.h, self.c)
         xd = self.w_d(h_dst).view(b, nd, self.h, self.c)
         xe = None
         if self.w_e is not None and edge is not None:
-            xe = self.w_e(edge).view(b, nd, ns, self.h, self.c)
+            xe = self.w_e(edge).view(edge.shape[0], nd, ns, self.h, self.c)
         if self.dynamic:
+            # z (B, D, S, H, c) is the network's largest tensor: built once and updated in place
+            # (the product with the attention vector too, where no gradient needs z), the same
+            # values as building each step anew, whose fresh allocations were half the time
             z = xd[:, :, None] + xs[:, None]
             if xe is not None:
-                z = z + xe
-            e = (nn.functional.leaky_relu(z, 0.2) * self.att).sum(-1)  # (B, D, S, H)
+                z += xe
+            z = nn.functional.leaky_relu_(z, 0.2)
+            z = z.mul_(self.att) if not torch.is_grad_enabled() else z * self.att
+            e = z.sum(-1)  # (B, D, S, H)
         else:
             e = (xd * self.att_d).sum(-1)[:, :, None] + (xs * self.att).sum(-1)[:, None]
             if xe is not None:

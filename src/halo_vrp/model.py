@@ -248,10 +248,10 @@ class HaloNet(nn.Module):
         theta = angle(g.task_xy - centre)  # (B, N)
         delta = theta[:, :, None] - phi[:, None, :]
         diff = g.task_xy[:, :, None] - g.robot_xy[:, None]  # (B, N, M, 2)
-        return torch.cat(
-            [delta.cos()[..., None], delta.sin()[..., None], diff, diff.norm(dim=-1, keepdim=True)],
-            -1,
+        diff = torch.cat([diff, diff.norm(dim=-1, keepdim=True)], -1).expand(
+            delta.shape[0], -1, -1, -1
         )
+        return torch.cat([delta.cos()[..., None], delta.sin()[..., None], diff], -1)
 
     def features(
         self,
@@ -261,7 +261,9 @@ class HaloNet(nn.Module):
     ):
         """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ...
 
-        ``anchor_shift`` (B,) and ``spacing`` (B, N): see :func:`robot_anchors`.
+        ``anchor_shift`` (B,) and ``spacing`` (B, N): see :func:`robot_anchors`. With turns of
+        one graph (``anchor_shift`` (T,), batch 1) the task inputs keep batch 1 and the robot
+        inputs get batch ``T``.
         """
         cfg = self.config
         rmask, tmask = g.robot_mask, g.task_mask
@@ -271,7 +273,8 @@ class HaloNet(nn.Module):
         eye = torch.eye(rmask.shape[1], dtype=torch.bool)[None] & rmask[:, :, None]
         phi = None
         if cfg.symmetry != "none":
-            phi = robot_anchors(g, cfg.symmetry, anchor_shift, spacing)
+            phi = robot_anchors(g, cfg.symmetry, anchor_shift, spacing)  # (B or T, M)
+            x_r = [x.expand(phi.shape[0], -1, -1) for x in x_r]
             x_r.append(torch.stack([phi.cos(), phi.sin()], -1))
         tr_edge = None
         if cfg.relative:
@@ -283,9 +286,12 @@ class HaloNet(nn.Module):
             ang = angle(rel)[..., None]
             x_t.append(torch.cat([ang.cos(), ang.sin(), radius], -1))
             x_r += [
-                g.robot_xy - centre,
-                t_centre - g.robot_xy,
-                (1.0 / m_real)[..., None].expand(-1, rmask.shape[1], 1),
+                x.expand(x_r[0].shape[0], -1, -1)
+                for x in (
+                    g.robot_xy - centre,
+                    t_centre - g.robot_xy,
+                    (1.0 / m_real)[..., None].expand(-1, rmask.shape[1], 1),
+                )
             ]
             diff = g.task_xy[:, None] - g.robot_xy[:, :, None]  # (B, M, N, 2)
             tr_edge = torch.cat([diff, diff.norm(dim=-1, keepdim=True)], -1)
@@ -299,14 +305,19 @@ class HaloNet(nn.Module):
             else:
                 delta = phi[:, None] - phi[:, :, None]
                 dphi = torch.stack([delta.cos(), delta.sin()], -1)
-            rr_edge = torch.cat([dxy, dphi], -1)
+            rr_edge = torch.cat([dxy.expand(dphi.shape[0], -1, -1, -1), dphi], -1)
         x_t = torch.cat(x_t, -1) * tmask[..., None]
         x_r = torch.cat(x_r, -1) * rmask[..., None]
         return x_t, x_r, rr_adj, rr_edge, tr_edge, phi
 
     def scores(self, g: GraphBatch, anchor_shift: torch.Tensor | None = None) -> torch.Tensor:
         """Compatibility scores ``u`` (B, N, M) before the softmax; entries outside the view
-        (``g.task_robot``) are meaningless. ``anchor_shift`` (B,) turns the anchors."""
+        (``g.task_robot``) are meaningless. ``anchor_shift`` (B,) turns the anchors.
+
+        Turns of one graph: for ``g`` of batch 1 and ``anchor_shift`` (T,), ``u`` (T, N, M) are
+        the scores of each turn. Tasks only hear tasks, so their side of the network does not
+        depend on the anchors and runs once; the robots' side runs per turn.
+        """
         spacing = task_spacing(g) if self.config.symmetry == "cost" else None
         x_t, x_r, rr_adj, rr_edge, tr_edge, phi = self.features(g, anchor_shift, spacing)
         h_t, h_r = self.embed_t(x_t), self.embed_r(x_r)

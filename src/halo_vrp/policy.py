@@ -25,20 +25,20 @@ import numpy as np
 import torch
 
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import GraphBatch, build_graph
+from halo_vrp.graph import build_graph
 from halo_vrp.instance import Instance
 from halo_vrp.load_rounds import hull_rounds
 from halo_vrp.model import HaloNet, masked_log_softmax
 from halo_vrp.routing.base import Router, route_allocation
 from halo_vrp.solution import Solution
 
-DECODES = ("greedy", "sample")
 # Load feedback, chosen on generated dev instances (99 tasks, 5 robots, one random depot):
 # 60 rounds at 4 x 0.95^r keeping the best round gave a greedy mean makespan of 2.324 against
 # 2.354 for the last round and 2.394 without rounds.
 LOAD_ROUNDS = 60
 LOAD_PRICE = 4.0
 LOAD_DECAY = 0.95
+TURNS = 4
 
 
 def default_router() -> Router:
@@ -53,17 +53,31 @@ def load_gains(rounds: int) -> torch.Tensor:
     return float(LOAD_PRICE) * LOAD_DECAY ** torch.arange(rounds, dtype=torch.float32)
 
 
-def load_feedback(g: GraphBatch, u: torch.Tensor, rounds: int = LOAD_ROUNDS) -> torch.Tensor:
+def load_feedback(
+    u: torch.Tensor,
+    task_xy,
+    robot_xy,
+    depot_xy,
+    view: torch.Tensor | None = None,
+    robot_mask: torch.Tensor | None = None,
+    rounds: int = LOAD_ROUNDS,
+) -> torch.Tensor:
     """Scores ``u`` (B, N, M) less the prices of ``rounds`` load-feedback rounds (module
-    docstring), the best round kept."""
+    docstring), the best round kept.
+
+    ``task_xy`` (B, N, 2), ``robot_xy`` / ``depot_xy`` (B, M, 2) in any units (the estimate's
+    ratios do not depend on them); ``view`` (B, N, M) and ``robot_mask`` (B, M), bool: who sees
+    what and which robots are real (default: everyone, all of them).
+    """
     gains = load_gains(rounds)
-    view = g.task_robot.transpose(1, 2)  # (B, N, M)
-    xy = (g.task_xy, g.robot_xy, g.depot_xy)
+    b, n, m = u.shape
+    view = torch.ones(b, n, m, dtype=torch.bool) if view is None else view
+    robot_mask = torch.ones(b, m, dtype=torch.bool) if robot_mask is None else robot_mask
     x = hull_rounds(
         u.detach().numpy(),
         view.numpy(),
-        *(t.detach().double().numpy() for t in xy),
-        g.robot_mask.numpy(),
+        *(torch.as_tensor(t).detach().double().numpy() for t in (task_xy, robot_xy, depot_xy)),
+        robot_mask.numpy(),
         gains.double().numpy(),
         True,
     )
@@ -95,7 +109,9 @@ def log_probs(
     g = build_graph(starts, ends, tasks, k=model.config.knn)
     if not load_rounds:
         return model(g, anchor_shift) if forward is None else forward(g)
-    u = load_feedback(g, model.scores(g, anchor_shift), load_rounds)
+    view = g.task_robot.transpose(1, 2)
+    u = model.scores(g, anchor_shift)
+    u = load_feedback(u, g.task_xy, g.robot_xy, g.depot_xy, view, g.robot_mask, load_rounds)
     return masked_log_softmax(u, g)
 
 
@@ -127,67 +143,94 @@ def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = 
     return lengths
 
 
+def turn_shifts(turns: int) -> torch.Tensor:
+    """Anchor shifts (T,) of ``turns`` turns spread over one sector, the trained anchors first:
+    ``(1/2 + t / T) mod 1``."""
+    return torch.remainder(0.5 + torch.arange(turns, dtype=torch.float32) / turns, 1.0)
+
+
 @torch.inference_mode()
 def allocate(
     model: HaloNet,
     instance: Instance,
-    decode: str = "greedy",
-    samples: int = 8,
+    turns: int = TURNS,
+    samples: int = 0,
     seed: int = 0,
     router: Router | None = None,
     load_rounds: int = LOAD_ROUNDS,
+    scores=None,
 ) -> Solution:
-    """Allocate and route one instance.
+    """Allocate and route one instance: the best of the network's allocations under ``turns``
+    turns of its anchors.
 
     Parameters
     ----------
     model
         A trained :class:`HaloNet` (e.g. :func:`halo_vrp.model.load_default_model`).
-    decode
-        ``greedy``: each task to its most probable robot; ``sample``: the best (least
-        makespan) of ``samples`` allocations sampled from ``P`` and the greedy one.
+    turns
+        Anchor turns (:func:`turn_shifts`), each decoded greedily after its own load rounds; 1:
+        the anchors as trained, one argmax routed once. A network without anchors (symmetry
+        ``none``) has one turn.
     samples
-        ``K`` for ``decode="sample"``.
+        Allocations sampled from each turn's ``P`` besides its argmax (0: none).
     seed
         Seeds the sampling; same seed, same solution.
     router
         Single-robot router (default: :func:`default_router`).
     load_rounds
         Rounds of load feedback before decoding (module docstring); 0: the network alone.
+    scores
+        A callable ``(starts, ends, tasks, shift) -> u`` run instead of ``model.scores`` on the
+        graph (the traced network, :func:`halo_vrp.traced.traced_scores`).
 
     Returns
     -------
     Solution
-        ``runtime_s`` is the wall time of graph, network, decoding and routing together.
+        The allocation of least makespan of the ``turns x (1 + samples)`` routed in one router
+        call (the first on ties: the trained anchors' argmax); ``runtime_s`` is the wall time
+        of graph, network, decoding and routing together.
     """
-    if decode not in DECODES:
-        raise HaloError(f"unknown decode {decode!r}; choose from {DECODES}")
-    if decode == "sample" and samples < 1:
-        raise HaloError(f"samples must be at least 1, got {samples}")
+    if turns < 1:
+        raise HaloError(f"turns must be at least 1, got {turns}")
+    if samples < 0:
+        raise HaloError(f"samples must be non-negative, got {samples}")
+    if load_rounds < 0:
+        raise HaloError(f"load_rounds must be non-negative, got {load_rounds}")
     router = router or default_router()
-    method = "halo-greedy" if decode == "greedy" else f"halo-best{samples}"
+    method = "halo-greedy" if turns == 1 else f"halo-turns{turns}"
+    if samples:
+        method += f"-samples{samples}"
     t0 = time.perf_counter()
     m = instance.num_robots
     if instance.num_tasks == 0:
         routes = [np.zeros(0, np.int64) for _ in range(m)]
         return Solution(instance, routes, method, time.perf_counter() - t0, seed)
-    tasks = instance.tasks[None]
-    starts, ends = instance.robot_starts[None], instance.robot_depots[None]
+    if model.config.symmetry == "none":
+        turns = 1  # no anchors to turn: every turn is the same network
+    one = tuple(a[None] for a in (instance.robot_starts, instance.robot_depots, instance.tasks))
+    shift = turn_shifts(turns)
     model.eval()
-    logp = log_probs(model, tasks, starts, ends, load_rounds=load_rounds)  # (1, N, M)
-    assign = logp.argmax(-1)  # (1, N)
-    if decode == "sample":
+    if scores is None:
+        u = model.scores(build_graph(*one, k=model.config.knn), shift)
+    else:
+        u = scores(*(torch.tensor(a, dtype=torch.float32) for a in one), shift)
+    if load_rounds:  # every robot sees every task offline: no view, no padding
+        starts, ends, tasks = (np.repeat(a, turns, 0) for a in one)
+        u = load_feedback(u, tasks, starts, ends, rounds=load_rounds)
+    logp = torch.log_softmax(u, dim=-1)  # (T, N, M)
+    assign = logp.argmax(-1)  # (T, N)
+    if samples:
         gen = torch.Generator().manual_seed(int(seed))
-        drawn = sample_assignments(logp, samples, gen)[0]  # (K, N)
-        assign = torch.cat([assign, drawn], 0)
+        drawn = sample_assignments(logp, samples, gen)  # (T, S, N)
+        assign = torch.cat([assign[:, None], drawn], 1).reshape(-1, instance.num_tasks)
     k = assign.shape[0]
     lengths, routes = route_allocation(
         router,
-        np.repeat(tasks, k, 0),
+        np.repeat(instance.tasks[None], k, 0),
         assign.numpy(),
-        np.repeat(starts, k, 0),
-        np.repeat(ends, k, 0),
+        np.repeat(instance.robot_starts[None], k, 0),
+        np.repeat(instance.robot_depots[None], k, 0),
     )
-    best = int(np.argmin(lengths.max(axis=1)))  # first minimum: greedy wins ties
+    best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the trained anchors win ties
     runtime = time.perf_counter() - t0
     return Solution(instance, routes[best], method, runtime, seed)

@@ -23,8 +23,11 @@ class SolveOptions:
         Search limit of the searching methods (OR-Tools, LKH); constructions ignore it.
     seed
         Seeds every random choice; same seed, same solution.
+    turns
+        HALO: anchor turns decoded, the best routed allocation kept; ``None``: the decoder's
+        default (:data:`halo_vrp.policy.TURNS`), 1: greedy (one argmax routed once).
     samples
-        HALO: 1 for greedy decoding, ``K > 1`` for the best of greedy and ``K`` samples.
+        HALO: allocations sampled from each turn's ``P`` besides its argmax (0: none).
     model
         HALO weights: a shipped name (``default``, ``paper``, ``online``) or a checkpoint path.
     load_rounds
@@ -38,7 +41,8 @@ class SolveOptions:
 
     time_limit_s: float = 10.0
     seed: int = 0
-    samples: int = 1
+    turns: int | None = None
+    samples: int = 0
     model: str = "default"
     load_rounds: int | None = None
     threads: int | None = None
@@ -46,8 +50,10 @@ class SolveOptions:
     def __post_init__(self) -> None:
         if not self.time_limit_s > 0:
             raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
-        if self.samples < 1:
-            raise HaloError(f"samples must be at least 1, got {self.samples}")
+        if self.turns is not None and self.turns < 1:
+            raise HaloError(f"turns must be at least 1, got {self.turns}")
+        if self.samples < 0:
+            raise HaloError(f"samples must be non-negative, got {self.samples}")
         if self.load_rounds is not None and self.load_rounds < 0:
             raise HaloError(f"load rounds must be non-negative, got {self.load_rounds}")
         if self.threads is not None and self.threads < 1:
@@ -83,17 +89,17 @@ def halo_model(name_or_path: str):
 
 
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.policy import LOAD_ROUNDS, allocate
+    from halo_vrp.policy import LOAD_ROUNDS, TURNS, allocate
+    from halo_vrp.traced import traced_scores
 
-    model = halo_model(opts.model)
-    decode = "greedy" if opts.samples == 1 else "sample"
     return allocate(
-        model,
+        halo_model(opts.model),
         instance,
-        decode=decode,
+        turns=TURNS if opts.turns is None else opts.turns,
         samples=opts.samples,
         seed=opts.seed,
         load_rounds=LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds,
+        scores=traced_scores(opts.model, instance.num_tasks),
     )
 
 
@@ -156,6 +162,10 @@ def solve(
         raise HaloError(f"polish time must be >= 0, got {polish_s}")
     opts = SolveOptions(**options)
     _warm_up(method, opts.model, polish_s > 0)
+    if method == "halo":  # the network's trace for this task count (once per process)
+        from halo_vrp.traced import warm_up
+
+        warm_up(opts.model, instance.num_tasks)
     with pools(solve_threads(instance.num_tasks, opts.threads)):
         start = time.perf_counter()
         solution = _run(instance, method, opts, polish_s)

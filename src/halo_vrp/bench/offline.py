@@ -30,7 +30,8 @@ class MethodRow:
     method: str
     time_limit_s: float = 10.0
     polish_s: float = 0.0  # -1: polish_budget(n)
-    samples: int = 1
+    turns: int | None = None  # None: the decoder's default
+    samples: int = 0
     model: str = "default"
     load_rounds: int | None = None  # None: the decoder's default
 
@@ -46,22 +47,19 @@ ROWS = {
     "sweep": MethodRow("sweep"),
     "sweep+polish": MethodRow("sweep", polish_s=-1.0),
     # the paper's network as published, decoded as published (no load feedback)
-    "halo-paper": MethodRow("halo", model="paper", load_rounds=0),
-    "halo-paper-x8": MethodRow("halo", model="paper", samples=8, load_rounds=0),
+    "halo-paper": MethodRow("halo", model="paper", turns=1, load_rounds=0),
+    "halo-greedy": MethodRow("halo", turns=1),
     "halo": MethodRow("halo"),
-    "halo-x8": MethodRow("halo", samples=8),
     "halo+polish": MethodRow("halo", polish_s=-1.0),
-    "halo-x8+polish": MethodRow("halo", samples=8, polish_s=-1.0),
 }
 DEFAULT_ROWS = (
     "ortools-1s",
     "sweep",
     "sweep+polish",
     "halo-paper",
+    "halo-greedy",
     "halo",
-    "halo-x8",
     "halo+polish",
-    "halo-x8+polish",
 )
 
 
@@ -112,6 +110,7 @@ def run_one(run: OfflineRun) -> dict:
             polish_s=polish,
             time_limit_s=row.time_limit_s,
             seed=run.seed,
+            turns=row.turns,
             samples=row.samples,
             model=row.model,
             load_rounds=row.load_rounds,

@@ -43,9 +43,10 @@ from dataclasses import dataclass, field, replace
 import numba as nb
 import numpy as np
 
+from halo_vrp import traced
 from halo_vrp.errors import HaloError
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
-from halo_vrp.online.network import group_split, warm_up_network
+from halo_vrp.online.network import group_split
 from halo_vrp.online.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router, route_allocation
 
@@ -165,7 +166,7 @@ class HaloOnline(Policy):
     def warm_up(self) -> None:
         """Load and trace the weights and compile the router before any replan is timed."""
         if self.uses_neighbours:
-            warm_up_network(self.weights)
+            traced.warm_up(self.weights)
         view = RobotView(
             time=0.0,
             robot=0,

@@ -48,7 +48,7 @@ def oracle_solve(
 ) -> tuple[Solution, float]:
     """Solve the oracle instance offline; the solution and the total solve time in seconds.
 
-    ``method="best"`` runs ``sweep`` + polish and ``halo`` (best of greedy and 8 samples) +
+    ``method="best"`` runs ``sweep`` + polish and ``halo`` (greedy and 8 samples, the best) +
     polish through :func:`halo_vrp.solve.solve` and keeps the smaller makespan (sweep on a
     tie); its ``method`` says which. Any other name is one :func:`halo_vrp.solve.solve` method
     (``halo`` then uses 8 samples too). Solve times exclude model loading and numba's one-off
@@ -64,7 +64,7 @@ def oracle_solve(
     names = ["sweep", "halo"] if method == "best" else [method]
     best, total = None, 0.0
     for name in names:
-        extra = {"samples": 8} if name == "halo" else {}
+        extra = {"turns": 1, "samples": 8} if name == "halo" else {}
         sol = solve(inst, name, polish_s=polish_s, seed=config.seed, **extra)
         total += sol.runtime_s
         if best is None or sol.makespan() < best.makespan():
@@ -89,7 +89,8 @@ def oracle_result(
       methods tried together, see :func:`oracle_solve`), and ``replans = 1``;
     - messages, duplicate arrivals and targets taken by others: 0;
     - ``distance``: each robot's route length;
-    - ``method``: the offline method kept, e.g. ``"sweep+polish"`` or ``"halo-best8+polish"``.
+    - ``method``: the offline method kept, e.g. ``"sweep+polish"`` or
+      ``"halo-greedy-samples8+polish"``.
 
     With ``trace``, the :class:`Trace` has each robot's waypoints (depot at 0, every task of its
     route at its arrival time, depot at the route's length; a robot with no task stays at its
