@@ -106,15 +106,30 @@ def test_bad_checkpoint_gives_one_error_line(tmp_path, capsys):
 def test_default_solve_uses_shipped_model(tmp_path):
     assert main(["solve", "--output-dir", str(tmp_path), "--plot"]) == 0
     data = json.loads((tmp_path / "default_n100_m10.json").read_text())
-    assert data["method"] == "halo-greedy"
+    assert data["method"] == "halo-turns4"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     assert (tmp_path / "default_n100_m10.png").exists()
+
+
+def test_solve_turns_and_samples(tmp_path, capsys):
+    for args, method in (
+        (["--turns", "1"], "halo-greedy"),
+        (["--samples", "3"], "halo-turns4-samples3"),
+    ):
+        assert main(["solve", *args, "--output-dir", str(tmp_path)]) == 0
+        data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+        assert data["method"] == method
+        assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
+    for bad in (["--turns", "0"], ["--samples", "-1"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["solve", *bad, "--output-dir", str(tmp_path)])
+        assert exc.value.code != 0 and "must be at least" in capsys.readouterr().err
 
 
 def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
     assert main(["solve", "--load-rounds", "0", "--output-dir", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "default_n100_m10.json").read_text())
-    assert data["method"] == "halo-greedy"
+    assert data["method"] == "halo-turns4"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     with pytest.raises(SystemExit) as exc:
         main(["solve", "--load-rounds", "-1", "--output-dir", str(tmp_path)])

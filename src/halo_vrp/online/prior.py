@@ -116,7 +116,7 @@ def _prior(
         from halo_vrp.policy import allocate
         from halo_vrp.solve import halo_model
 
-        solution = allocate(halo_model("default"), instance, load_rounds=0)
+        solution = allocate(halo_model("default"), instance, turns=1, load_rounds=0)
     else:
         solution = METHODS["sweep"](instance, SolveOptions())
     if iterations > 0:
