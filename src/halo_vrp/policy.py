@@ -10,8 +10,15 @@ Decoding turns them into an allocation and every robot's share is routed by
   every robot's route with the convex hull of its tasks (:mod:`halo_vrp.load_rounds`) and
   prices the robots above the mean (``u_ji -= a_r x_ri``, gains ``a_r = 4 x 0.95^r``); the
   prices of the round with the shortest estimated longest route are kept. No router call.
-- **greedy**: each task to its most probable robot, routed once;
-- **sample**: the best (least makespan) of the greedy allocation and ``K`` sampled from ``P``.
+- **anchor turns** (``turns``, 4 by default): the network's scores under ``T`` turns of its
+  anchors (:func:`turn_shifts`), one forward pass for all of them, each turn with its own
+  load rounds and its greedy allocation (each task to its most probable robot); ``turns=1`` is
+  greedy decoding, the anchors as trained;
+- **samples** (``samples``, 0 by default): ``K`` more allocations drawn from each turn's ``P``.
+
+Every allocation is routed in one router call and the least makespan is kept. Greedy decoding
+stays 2-8 % above the sweep, and samples barely differ from the argmax; turned anchors are the
+network's answer to the sweep's several starting angles (docs: design decisions).
 
 No polish here: the min-max polish of the baselines is a separate step, so the network's own
 contribution stays visible.
@@ -197,6 +204,8 @@ def allocate(
     if load_rounds < 0:
         raise HaloError(f"load_rounds must be non-negative, got {load_rounds}")
     router = router or default_router()
+    if model.config.symmetry == "none":
+        turns = 1  # no anchors to turn: every turn is the same network
     method = "halo-greedy" if turns == 1 else f"halo-turns{turns}"
     if samples:
         method += f"-samples{samples}"
@@ -205,8 +214,6 @@ def allocate(
     if instance.num_tasks == 0:
         routes = [np.zeros(0, np.int64) for _ in range(m)]
         return Solution(instance, routes, method, time.perf_counter() - t0, seed)
-    if model.config.symmetry == "none":
-        turns = 1  # no anchors to turn: every turn is the same network
     one = tuple(a[None] for a in (instance.robot_starts, instance.robot_depots, instance.tasks))
     shift = turn_shifts(turns)
     model.eval()
