@@ -161,3 +161,10 @@ def test_log_probs_options():
         log_probs(net, *args, load_rounds=-1)
     with pytest.raises(HaloError, match="forward"):
         log_probs(net, *args, forward=net)
+
+
+def test_default_turns_by_fleet_size():
+    net = _net()
+    assert allocate(net, generate(40, 20, seed=1), router=ROUTER).method == "halo-turns4"
+    assert allocate(net, generate(40, 21, seed=1), router=ROUTER).method == "halo-greedy"
+    assert allocate(net, generate(40, 21, seed=1), turns=2, router=ROUTER).method == "halo-turns2"

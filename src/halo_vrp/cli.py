@@ -285,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--turns",
         type=_positive_int,
         metavar="T",
-        help="halo: anchor turns decoded, the best kept (default 4; 1: greedy)",
+        help="halo: anchor turns decoded, the best kept (default 4, 1 above 20 robots; 1: greedy)",
     )
     p.add_argument(
         "--samples",

@@ -10,10 +10,10 @@ Decoding turns them into an allocation and every robot's share is routed by
   every robot's route with the convex hull of its tasks (:mod:`halo_vrp.load_rounds`) and
   prices the robots above the mean (``u_ji -= a_r x_ri``, gains ``a_r = 4 x 0.95^r``); the
   prices of the round with the shortest estimated longest route are kept. No router call.
-- **anchor turns** (``turns``, 4 by default): the network's scores under ``T`` turns of its
-  anchors (:func:`turn_shifts`), one forward pass for all of them, each turn with its own
-  load rounds and its greedy allocation (each task to its most probable robot); ``turns=1`` is
-  greedy decoding, the anchors as trained;
+- **anchor turns** (``turns``, 4 by default, 1 above 20 robots): the network's scores under
+  ``T`` turns of its anchors (:func:`turn_shifts`), one forward pass for all of them, each turn
+  with its own load rounds and its greedy allocation (each task to its most probable robot);
+  ``turns=1`` is greedy decoding, the anchors as trained;
 - **samples** (``samples``, 0 by default): ``K`` more allocations drawn from each turn's ``P``.
 
 Every allocation is routed in one router call and the least makespan is kept. Greedy decoding
@@ -45,7 +45,10 @@ from halo_vrp.solution import Solution
 LOAD_ROUNDS = 60
 LOAD_PRICE = 4.0
 LOAD_DECAY = 0.95
+# Anchor turns of the default decode, one above TURNS_MAX_ROBOTS robots: at 50 and 100 robots
+# (1,000 tasks, centre depot) 4 turns gained at most 0.1 % over greedy at 2.5-8x the sweep's time
 TURNS = 4
+TURNS_MAX_ROBOTS = 20
 
 
 def default_router() -> Router:
@@ -150,6 +153,12 @@ def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = 
     return lengths
 
 
+def default_turns(num_robots: int) -> int:
+    """The decode's turns when none are given: :data:`TURNS`, or 1 above
+    :data:`TURNS_MAX_ROBOTS` robots."""
+    return TURNS if num_robots <= TURNS_MAX_ROBOTS else 1
+
+
 def turn_shifts(turns: int) -> torch.Tensor:
     """Anchor shifts (T,) of ``turns`` turns spread over one sector, the trained anchors first:
     ``(1/2 + t / T) mod 1``."""
@@ -160,7 +169,7 @@ def turn_shifts(turns: int) -> torch.Tensor:
 def allocate(
     model: HaloNet,
     instance: Instance,
-    turns: int = TURNS,
+    turns: int | None = None,
     samples: int = 0,
     seed: int = 0,
     router: Router | None = None,
@@ -176,8 +185,8 @@ def allocate(
         A trained :class:`HaloNet` (e.g. :func:`halo_vrp.model.load_default_model`).
     turns
         Anchor turns (:func:`turn_shifts`), each decoded greedily after its own load rounds; 1:
-        the anchors as trained, one argmax routed once. A network without anchors (symmetry
-        ``none``) has one turn.
+        the anchors as trained, one argmax routed once; ``None``: :func:`default_turns`. A
+        network without anchors (symmetry ``none``) has one turn.
     samples
         Allocations sampled from each turn's ``P`` besides its argmax (0: none).
     seed
@@ -197,6 +206,7 @@ def allocate(
         call (the first on ties: the trained anchors' argmax); ``runtime_s`` is the wall time
         of graph, network, decoding and routing together.
     """
+    turns = default_turns(instance.num_robots) if turns is None else turns
     if turns < 1:
         raise HaloError(f"turns must be at least 1, got {turns}")
     if samples < 0:

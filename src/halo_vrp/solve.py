@@ -25,7 +25,8 @@ class SolveOptions:
         Seeds every random choice; same seed, same solution.
     turns
         HALO: anchor turns decoded, the best routed allocation kept; ``None``: the decoder's
-        default (:data:`halo_vrp.policy.TURNS`), 1: greedy (one argmax routed once).
+        default (:func:`halo_vrp.policy.default_turns`: 4, or 1 above 20 robots), 1: greedy
+        (one argmax routed once).
     samples
         HALO: allocations sampled from each turn's ``P`` besides its argmax (0: none).
     model
@@ -89,13 +90,13 @@ def halo_model(name_or_path: str):
 
 
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.policy import LOAD_ROUNDS, TURNS, allocate
+    from halo_vrp.policy import LOAD_ROUNDS, allocate
     from halo_vrp.traced import traced_scores
 
     return allocate(
         halo_model(opts.model),
         instance,
-        turns=TURNS if opts.turns is None else opts.turns,
+        turns=opts.turns,
         samples=opts.samples,
         seed=opts.seed,
         load_rounds=LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds,
