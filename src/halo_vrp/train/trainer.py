@@ -198,6 +198,9 @@ def train(
 ) -> Path:
     """Train a model and return the path of its final weights (``out_dir/final.pt``).
 
+    Inside an initialised ``torch.distributed`` process group (``halo train`` under
+    ``torchrun``) every rank calls this with the same arguments; see the module docstring.
+
     Parameters
     ----------
     config
@@ -216,9 +219,6 @@ def train(
         ``cpu`` or ``cuda`` (default: ``cuda`` when available). On ``cuda`` the network's
         forward and backward pass run on the GPU (``cuda:<local rank>`` under ``torchrun``);
         instance generation, sampling, routing and validation stay on the CPU.
-
-    Inside an initialised ``torch.distributed`` process group (``halo train`` under
-    ``torchrun``) every rank calls this with the same arguments; see the module docstring.
     """
     cfg = config
     world = current_world(device)
