@@ -31,6 +31,7 @@ drifting away from them. Decoding (greedy, sampled, the load-feedback rounds) is
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass, fields, replace
 from importlib import resources
@@ -420,3 +421,12 @@ def load_default_model(name: str = "default") -> HaloNet:
         if name not in SHIPPED or not path.is_file():
             raise HaloError(f"no shipped weights named {name!r}; choose from {', '.join(SHIPPED)}")
         return load_model(path)
+
+
+@functools.lru_cache(maxsize=4)
+def halo_model(name_or_path: str) -> HaloNet:
+    """Shipped weights by name (:data:`SHIPPED`) or a model file, loaded once per process: a
+    solve's ``runtime_s`` excludes model loading."""
+    if name_or_path in SHIPPED:
+        return load_default_model(name_or_path)
+    return load_model(name_or_path)

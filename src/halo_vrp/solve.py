@@ -79,17 +79,8 @@ def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
     return solve_lkh(instance, time_limit_s=opts.time_limit_s, seed=opts.seed)
 
 
-@functools.lru_cache(maxsize=4)
-def halo_model(name_or_path: str):
-    """Load HALO weights once per process: ``runtime_s`` excludes model loading."""
-    from halo_vrp.model import SHIPPED, load_default_model, load_model
-
-    if name_or_path in SHIPPED:
-        return load_default_model(name_or_path)
-    return load_model(name_or_path)
-
-
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
+    from halo_vrp.model import halo_model
     from halo_vrp.policy import LOAD_ROUNDS, allocate
     from halo_vrp.traced import traced_scores
 

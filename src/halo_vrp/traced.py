@@ -26,7 +26,7 @@ TRACED_MIN_TASKS = 3  # below, the network's spacing estimate branches: the eage
 @cache
 def shipped_model(name: str):
     """The network ``name`` (shipped weights by name, or a checkpoint path) in eval mode."""
-    from halo_vrp.solve import halo_model
+    from halo_vrp.model import halo_model
 
     model = halo_model(name)
     model.eval()

@@ -113,8 +113,8 @@ def _prior(
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
     instance = Instance(grid, depots, m)
     if method == "halo" and m * len(grid) <= NETWORK_MAX_PAIRS:
+        from halo_vrp.model import halo_model
         from halo_vrp.policy import allocate
-        from halo_vrp.solve import halo_model
 
         solution = allocate(halo_model("default"), instance, turns=1, load_rounds=0)
     else:
