@@ -25,7 +25,7 @@ relative features, dynamic multi-head attention, an attention robot-robot channe
 a pairwise geometric compatibility term, and a learnable angular prior that starts the policy
 at "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
 learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
-drifting away from them. Decoding (greedy, sampled, the load-feedback rounds) is
+drifting away from them. Decoding (anchor turns, greedy, samples, load-feedback rounds) is
 :mod:`halo_vrp.policy`'s.
 """
 
