@@ -55,8 +55,8 @@ def robot_anchors(
     if theta.shape[1] == 0:
         return 2 * math.pi * q
     if mode == "cost":
-        share = route_share(g, centre, spacing).expand(theta.shape[0], -1)
-        weight = torch.gather(share, 1, by_angle)  # (B, N), padding 0
+        # centre has the turns' batch, so the shares do too
+        weight = torch.gather(route_share(g, centre, spacing), 1, by_angle)  # (B, N), padding 0
         mid = weight.cumsum(1) - 0.5 * weight  # a task sits where its middle falls
         frac = mid / weight.sum(1, keepdim=True).clamp(min=1e-12)
         idx = torch.searchsorted(frac.contiguous(), q.contiguous())
