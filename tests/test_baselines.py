@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from halo_vrp import Instance, Solution, generate
+from halo_vrp import HaloError, Instance, Solution, generate
 from halo_vrp.baselines import polish, solve_ortools, solve_sweep
-from halo_vrp.solution import route_length
+from halo_vrp.instance import route_length
 
 CASES = {
     "centre": generate(40, 4, seed=1),
@@ -103,11 +103,14 @@ def test_time_limited_polish_stops_with_a_valid_no_worse_solution():
 
 @pytest.mark.parametrize("depot", ["centre", "per-robot"])
 def test_tsplib_scale_coordinates(depot):
+    # the polish scales costs by a power of two: units that differ by one give the same moves
+    # bit for bit; other units only differ by rounding, which can steer the search elsewhere
     unit = generate(60, 4, seed=13, depot=depot)
-    big = Instance(unit.tasks * 1000.0, unit.depots * 1000.0, 4)
     small_sol = polish(solve_sweep(unit), time_limit_s=None, max_iterations=200, seed=2)
-    big_sol = polish(solve_sweep(big), time_limit_s=None, max_iterations=200, seed=2)
-    assert big_sol.makespan() == pytest.approx(1000.0 * small_sol.makespan(), rel=1e-6)
+    for factor, rel in ((1024.0, 1e-12), (1000.0, 0.01)):
+        big = Instance(unit.tasks * factor, unit.depots * factor, 4)
+        big_sol = polish(solve_sweep(big), time_limit_s=None, max_iterations=200, seed=2)
+        assert big_sol.makespan() == pytest.approx(factor * small_sol.makespan(), rel=rel)
     ortools_big = solve_ortools(big, time_limit_s=0.2)
     _check(ortools_big)
     assert ortools_big.makespan() >= big.lower_bound() - 1e-6
@@ -119,3 +122,52 @@ def test_empty_instance():
         solution.validate()
         assert solution.makespan() == 0.0
         assert polish(solution, time_limit_s=0.05).makespan() == 0.0
+
+
+# Depot 0, tasks A, B, C at these symmetric costs; service 1, 0.5, 0.5; robot 0 at speed 1,
+# robot 1 at speed 2. By hand, over the 8 splits: robot 0 takes {A} (4 / 1 + 1 = 5), robot 1
+# {B, C} (10 / 2 + 1 = 6), makespan 6; every other split is at least 7.5. Lower bound: task B
+# or C alone on robot 1, 8 / 2 + 0.5 = 4.5.
+HAND = Instance(
+    np.zeros((3, 2)),
+    np.zeros((1, 2)),
+    2,
+    costs=[[0, 2, 4, 4], [2, 0, 3, 5], [4, 3, 0, 2], [4, 5, 2, 0]],
+    service=[1, 0.5, 0.5],
+    speeds=[1, 2],
+)
+
+
+def test_hand_computed_service_times_and_speeds():
+    best = Solution(HAND, [[0], [1, 2]])
+    np.testing.assert_allclose(best.route_lengths(), [5.0, 6.0])
+    np.testing.assert_allclose(Solution(HAND, [[1, 2], [0]]).route_lengths(), [11.0, 3.0])
+    assert HAND.lower_bound() == pytest.approx(4.5)
+    assert solve_ortools(HAND, time_limit_s=0.5).makespan() == pytest.approx(6.0)
+    worst = Solution(HAND, [[0, 1, 2], []])  # 11 / 1 + 2 = 13
+    assert worst.makespan() == pytest.approx(13.0)
+    polished = polish(worst, time_limit_s=None, max_iterations=50)
+    assert polished.makespan() == pytest.approx(6.0)
+    assert solve_sweep(HAND).makespan() == pytest.approx(polished.route_lengths().max())
+
+
+def test_polish_on_a_matrix_equals_polish_on_its_coordinates():
+    inst = generate(40, 4, seed=11, depot="uniform")
+    inst = Instance(np.round(inst.tasks * 100), np.round(inst.depots * 100), 4)
+    explicit = Instance(inst.tasks, inst.depots, 4, costs=inst.travel_matrix())
+    a = polish(solve_sweep(inst), time_limit_s=None, max_iterations=300, seed=2)
+    b = polish(solve_sweep(explicit), time_limit_s=None, max_iterations=300, seed=2)
+    assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
+    assert a.makespan() == b.makespan()
+
+
+def test_asymmetric_costs_go_to_ortools_only():
+    costs = np.array([[0, 1, 9], [9, 0, 1], [1, 9, 0]], float)  # one way round is cheap
+    inst = Instance(np.zeros((2, 2)), np.zeros((1, 2)), 1, costs=costs)
+    assert not inst.symmetric
+    solution = solve_ortools(inst, time_limit_s=0.2)
+    assert solution.makespan() == 3.0
+    with pytest.raises(HaloError, match="symmetric"):
+        polish(solution, time_limit_s=None, max_iterations=5)
+    with pytest.raises(HaloError, match="symmetric"):
+        solve_sweep(inst)

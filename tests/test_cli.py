@@ -225,3 +225,66 @@ def test_bench_offline_writes_rows_and_provenance(tmp_path):
     assert all(float(r["makespan"]) >= float(r["lower_bound"]) - 1e-9 for r in rows)
     text = (tmp_path / "paper.md").read_text()
     assert "Command: `halo bench offline --suite paper" in text and "Commit: `" in text
+
+
+MATRIX = """NAME: m
+TYPE: MTSP
+DIMENSION: 4
+VEHICLES: 2
+EDGE_WEIGHT_TYPE: EXPLICIT
+EDGE_WEIGHT_FORMAT: FULL_MATRIX
+EDGE_WEIGHT_SECTION
+{rows}
+EOF
+"""
+GOOD = [[0, 2, 4, 4], [2, 0, 3, 5], [4, 3, 0, 2], [4, 5, 2, 0]]
+
+
+def _matrix_file(tmp_path, rows) -> str:
+    path = tmp_path / "m.vrp"
+    path.write_text(MATRIX.format(rows="\n".join(" ".join(map(str, r)) for r in rows)))
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        (GOOD[:3], "holds 12 values; FULL_MATRIX of 4 nodes needs 16"),
+        ([[0, 2, 4, 4], [2, 0, "nan", 5], [4, 3, 0, 2], [4, 5, 2, 0]], "non-finite entry"),
+        ([[0, 2, 4, 4], [2, 0, -3, 5], [4, 3, 0, 2], [4, 5, 2, 0]], "negative entry"),
+        ([[0, 2, 4, 4], [2, 1, 3, 5], [4, 3, 0, 2], [4, 5, 2, 0]], "non-zero diagonal"),
+        ([[0, 2, 4, 4], [2, 0, 3, 5], [4, 9, 0, 2], [4, 5, 2, 0]], "needs symmetric costs"),
+    ],
+)
+def test_bad_matrices_give_one_error_line_and_exit_2(tmp_path, capsys, rows, message):
+    path = _matrix_file(tmp_path, rows)
+    assert main(["solve", path, "--method", "sweep", "--output-dir", str(tmp_path)]) == 2
+    line = _error_line(capsys)
+    assert line.startswith(f"halo: error: {path}") or "symmetric" in message
+    assert message in line
+
+
+def test_asymmetric_matrix_defaults_to_ortools_and_checks(tmp_path, capsys):
+    rows = [[0, 2, 4, 4], [2, 0, 3, 5], [4, 9, 0, 2], [4, 5, 2, 0]]
+    path = _matrix_file(tmp_path, rows)
+    out = tmp_path / "out"
+    assert main(["solve", path, "--time-limit", "0.2", "--output-dir", str(out)]) == 0
+    data = json.loads((out / "m.json").read_text())
+    assert data["method"] == "ortools"
+    assert main(["check", path, str(out / "m.json")]) == 0
+    assert "valid" in capsys.readouterr().out
+
+
+def test_speeds_change_the_answer_and_check_recomputes(tmp_path, capsys):
+    path = _matrix_file(tmp_path, GOOD)
+    out = tmp_path / "out"
+    assert main(["solve", path, "--method", "sweep", "--polish", "0.1", "--output-dir", str(out),
+                 "--speeds", "1,2"]) == 0  # fmt: skip
+    data = json.loads((out / "m.json").read_text())
+    assert data["makespan"] == pytest.approx(5.0)  # by hand: {2} at speed 1, {3, 4} at speed 2
+    assert main(["check", path, str(out / "m.json"), "--speeds", "1,2"]) == 0
+    capsys.readouterr()
+    assert main(["check", path, str(out / "m.json")]) == 2  # at unit speeds it takes longer
+    assert "claimed" in _error_line(capsys)
+    assert main(["solve", path, "--speeds", "1,2,3", "--output-dir", str(out)]) == 2
+    assert "3 speeds for 2 robots" in _error_line(capsys)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from halo_vrp import HaloError, Instance, Solution
-from halo_vrp.solution import route_length
+from halo_vrp.instance import route_length
 
 
 def _square() -> Instance:

@@ -60,6 +60,39 @@ def _nonneg_float(text: str) -> float:
     return value
 
 
+def _speeds(text: str) -> list[float]:
+    """An argparse type: comma-separated positive speeds."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of numbers: {text!r}") from None
+    if not all(v > 0 and v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"speeds must be positive and finite, got {text}")
+    return values
+
+
+def _read_instances(args: argparse.Namespace, paths: list[str]) -> list[tuple]:
+    """Every instance of ``paths`` with ``--speeds`` applied, each beside its file."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from halo_vrp import io
+
+    instances = []
+    for path in paths:
+        for inst in io.read(path, args.robots, tsplib_rounding=args.tsplib_rounding):
+            if args.speeds is not None:
+                speeds = args.speeds * inst.num_robots if len(args.speeds) == 1 else args.speeds
+                if len(speeds) != inst.num_robots:
+                    raise HaloError(
+                        f"--speeds gives {len(speeds)} speeds for {inst.num_robots} robots"
+                    )
+                inst = replace(inst, speeds=np.asarray(speeds))
+            instances.append((inst, path))
+    return instances
+
+
 def _cmd_solve(args: argparse.Namespace) -> None:
     from tqdm import tqdm
 
@@ -68,15 +101,15 @@ def _cmd_solve(args: argparse.Namespace) -> None:
     from halo_vrp.solve import solve
 
     if args.instances:
-        instances = [inst for path in args.instances for inst in io.read(path, args.robots)]
+        todo = _read_instances(args, args.instances)
     else:  # the embedded default: a generated instance of the paper's training size
         m = args.robots or 10
-        instances = [generate(100, m, seed=args.seed, name=f"default_n100_m{m}")]
-        print(f"no instance given: solving generated {instances[0].name}")
+        todo = [(generate(100, m, seed=args.seed, name=f"default_n100_m{m}"), None)]
+        print(f"no instance given: solving generated {todo[0][0].name}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for inst in tqdm(instances, desc="solving", unit="inst", disable=len(instances) < 2):
+    for inst, source in tqdm(todo, desc="solving", unit="inst", disable=len(todo) < 2):
         sol = solve(
             inst,
             args.method,
@@ -95,11 +128,77 @@ def _cmd_solve(args: argparse.Namespace) -> None:
         if args.plot:
             from halo_vrp.plotting import save_solution_plot
 
-            save_solution_plot(sol, out / f"{inst.name}.png")
+            on_map = io.read_map(source) if source is not None else None
+            save_solution_plot(sol, out / f"{inst.name}.png", on_map=on_map)
         lb = sol.lower_bound()
         rows.append((inst.name, sol.method, sol.makespan(), lb, sol.runtime_s))
     print(_table(rows))
     print(f"wrote {len(rows)} solution(s) to {out}")
+
+
+def _cmd_check(args: argparse.Namespace) -> None:
+    import json
+
+    import numpy as np
+
+    from halo_vrp.solution import Solution
+
+    todo = _read_instances(args, [args.instance])
+    if len(todo) != 1:
+        raise HaloError(f"{args.instance} holds {len(todo)} instances; check takes one")
+    inst = todo[0][0]
+    try:
+        data = json.loads(Path(args.solution).read_text())
+        routes = data["routes"]
+        claimed = float(data["makespan"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise HaloError(f"{args.solution}: not a solve JSON ({type(exc).__name__})") from None
+    row = {int(node): j for j, node in enumerate(inst.task_ids)}
+    try:
+        rows = [np.array([row[int(node)] for node in route], np.int64) for route in routes]
+    except (KeyError, TypeError, ValueError):
+        raise HaloError(f"{args.solution}: a route names a node that is no task") from None
+    sol = Solution(inst, rows)
+    sol.validate()
+    makespan = sol.makespan()
+    if not np.isclose(makespan, claimed, rtol=1e-6, atol=1e-9):
+        raise HaloError(
+            f"{args.solution}: makespan {claimed} claimed, {makespan} under the instance's costs"
+        )
+    print(f"valid: every task once, makespan {makespan:.6f} recomputed from {args.instance}")
+
+
+def _cmd_map(args: argparse.Namespace) -> None:
+    from halo_vrp import io, maps
+
+    if args.map_kind == "grid":
+        blocked = maps.warehouse() if args.map is None else maps.read_grid(args.map)
+        base = maps.grid_map(blocked, cell=args.cell)
+    else:
+        base = maps.read_road(args.map)
+    out = Path(args.output)
+    if out.suffix != ".npz":
+        raise HaloError(f"--output must name an .npz file, got {out}")
+    depot = None
+    if args.depot is not None:
+        try:
+            depot = tuple(float(v) for v in args.depot.split(","))
+        except ValueError:
+            depot = ()
+        if len(depot) != 2:
+            raise HaloError(f"--depot takes X,Y, got {args.depot!r}")
+    inst, on_map = maps.map_instance(
+        base,
+        args.tasks,
+        args.robots,
+        seed=args.seed,
+        depot=depot,
+        service=args.service,
+        name=out.stem,
+    )
+    io.write_npz(out, [inst], on_map=on_map)
+    kind = "symmetric" if inst.symmetric else "asymmetric"
+    print(f"wrote {out}: {inst.num_tasks} tasks, {inst.num_robots} robots, {kind} shortest paths")
 
 
 def _table(rows: list[tuple[str, str, float, float, float]]) -> str:
@@ -277,8 +376,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="solve offline min-max instances, write solve JSON")
     p.add_argument("instances", nargs="*", help=".vrp/.tsp/.npz files (none: a generated default)")
-    p.add_argument("--robots", type=_positive_int, help="fleet size (overrides VEHICLES)")
-    p.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(METHODS))
+    _instance_options(p)
+    p.add_argument(
+        "--method",
+        choices=sorted(METHODS),
+        help=f"default: {DEFAULT_METHOD}, or ortools for asymmetric costs",
+    )
     p.add_argument("--time-limit", type=float, default=10.0, help="seconds, for searching methods")
     p.add_argument("--polish", type=_nonneg_float, default=0.0, help="min-max polish seconds")
     p.add_argument(
@@ -311,6 +414,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sol", action="store_true", help="also write VRPLIB .sol files")
     p.add_argument("--plot", action="store_true", help="also write a PNG of the routes")
     p.set_defaults(func=_cmd_solve)
+
+    p = sub.add_parser("check", help="check a solve JSON against its instance's own costs")
+    p.add_argument("instance", help="the .vrp/.tsp/.npz file that was solved")
+    p.add_argument("solution", help="its solve JSON")
+    _instance_options(p)
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("map", help="make an instance on a map: shortest paths as its costs")
+    kinds = p.add_subparsers(dest="map_kind", required=True)
+    for kind, text, source in (
+        ("grid", "an occupancy grid: shelves and walls as obstacles", "a .png (dark cells are "
+         "obstacles) or .npy (non-zero cells are) grid; default: a built-in warehouse floor"),
+        ("road", "a road graph", "GraphML with x, y per vertex and length per edge (OSMnx)"),
+    ):  # fmt: skip
+        m = kinds.add_parser(kind, help=text)
+        m.add_argument("map", nargs="?" if kind == "grid" else None, help=source)
+        m.add_argument("--tasks", type=_positive_int, required=True)
+        m.add_argument("--robots", type=_positive_int, required=True)
+        m.add_argument("--service", type=_nonneg_float, default=0.0, help="each task's service")
+        m.add_argument("--depot", metavar="X,Y", help="depot position (default: front middle)")
+        if kind == "grid":
+            m.add_argument("--cell", type=float, default=1.0, help="side of a cell, map units")
+        m.add_argument("--seed", type=int, default=0)
+        m.add_argument("--output", required=True, help="the instance .npz, with its map")
+        m.set_defaults(func=_cmd_map)
 
     p = sub.add_parser("generate", help="write random instances (.vrp files or an .npz batch)")
     p.add_argument("--tasks", type=_positive_int, required=True)
@@ -395,6 +523,22 @@ def build_parser() -> argparse.ArgumentParser:
     _engine_options(b, "online.partial.csv")
     b.set_defaults(func=_cmd_bench_online)
     return parser
+
+
+def _instance_options(p: argparse.ArgumentParser) -> None:
+    """How instance files are read, the same for solve and check."""
+    p.add_argument("--robots", type=_positive_int, help="fleet size (overrides VEHICLES)")
+    p.add_argument(
+        "--speeds",
+        type=_speeds,
+        metavar="V[,V...]",
+        help="robot speeds, one for all or one per robot (default: the file's, else 1)",
+    )
+    p.add_argument(
+        "--tsplib-rounding",
+        action="store_true",
+        help="EUC_2D costs rounded to integers as TSPLIB defines them (default: float)",
+    )
 
 
 def _engine_options(b: argparse.ArgumentParser, partial: str) -> None:

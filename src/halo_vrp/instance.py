@@ -1,10 +1,18 @@
-"""The min-max routing instance: tasks, depots and a fleet, validated at construction."""
+"""The min-max routing instance: tasks, depots and a fleet, validated at construction.
+
+Costs are the instance's own. By default they are float Euclidean distances between the
+positions; an instance may instead carry an explicit travel-cost matrix (road or warehouse
+distances), a service time per task and a speed per robot. A route's time is then its travel
+cost over its robot's speed plus its tasks' service times, and the objective is the longest
+route time (:meth:`Instance.route_time`, used by every check and report).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from halo_vrp.errors import HaloError
 
@@ -22,28 +30,91 @@ def _points(name: str, value, allow_empty: bool = False) -> np.ndarray:
     return arr
 
 
+def _vector(name: str, value, n: int, positive: bool) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (n,):
+        raise HaloError(f"{name} must have shape ({n},), got {arr.shape}")
+    bad = ~np.isfinite(arr) | ((arr <= 0) if positive else (arr < 0))
+    if bad.any():
+        rule = "positive" if positive else "non-negative"
+        raise HaloError(
+            f"{name} must be finite and {rule}; entry {int(np.argmax(bad))} is {arr[bad][0]}"
+        )
+    arr.setflags(write=False)
+    return arr
+
+
+def check_costs(value, node_ids: np.ndarray) -> np.ndarray:
+    """A travel-cost matrix over the nodes ``node_ids`` (in its rows' order), checked: square,
+    finite, non-negative, zero on the diagonal. Read-only."""
+    n = len(node_ids)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise HaloError("the cost matrix holds a non-numeric entry") from None
+    if arr.shape != (n, n):
+        raise HaloError(f"the cost matrix must be {n} x {n} (one row per node), got {arr.shape}")
+    for bad, what in (
+        (~np.isfinite(arr), "a non-finite entry"),
+        (arr < 0, "a negative entry"),
+        (np.diag(np.diag(arr) != 0), "a non-zero diagonal entry"),
+    ):
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise HaloError(
+                f"the cost matrix has {what} from node {node_ids[i]} to node {node_ids[j]}"
+                f" ({arr[i, j]})"
+            )
+    arr.setflags(write=False)
+    return arr
+
+
+def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
+    """Euclidean length of the path ``start -> points[0] -> ... -> points[-1] -> end``.
+
+    An empty route has length 0 (the robot stays home).
+    """
+    if len(points) == 0:
+        return 0.0
+    path = np.concatenate([start[None], points, end[None]])
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
 @dataclass(frozen=True)
 class Instance:
     """A min-max multi-robot routing problem.
 
     Robot ``i`` starts at ``starts[i]`` (offline: its depot), visits its tasks and returns to
-    its depot ``depots[i % K]``. Coordinates are in the instance's own units.
+    its depot ``depots[i % K]``. Node ``k < K`` is depot ``k`` and node ``K + j`` is task ``j``:
+    the order of the rows of ``costs``.
 
     Parameters
     ----------
     tasks
-        Task locations, shape ``(N, 2)``.
+        Task positions, shape ``(N, 2)``.
     depots
-        Depot locations, shape ``(K, 2)``; robot ``i`` belongs to depot ``i mod K``.
+        Depot positions, shape ``(K, 2)``; robot ``i`` belongs to depot ``i mod K``.
     num_robots
         Fleet size ``M >= 1``.
     starts
         Optional current robot locations, shape ``(M, 2)``; defaults to the robots' depots.
+        Euclidean instances only.
     name
         Label used in outputs (the file stem for files).
     task_ids, depot_ids
         Node ids as in the input file, shapes ``(N,)`` and ``(K,)``; default: depots first,
         numbered from 1 as in VRPLIB, then tasks.
+    costs
+        Optional travel costs, shape ``(K + N, K + N)``, ``costs[a, b]`` from node ``a`` to node
+        ``b``: finite, non-negative, zero on the diagonal, possibly asymmetric. ``None``: float
+        Euclidean distances between positions.
+    service
+        Optional service time of each task, shape ``(N,)``, non-negative (default 0).
+    speeds
+        Optional speed of each robot, shape ``(M,)``, positive (default 1).
+    embedded
+        The positions are an embedding of ``costs`` (the file had no coordinates), good for the
+        methods that need positions and for pictures, not for distances.
     """
 
     tasks: np.ndarray
@@ -53,6 +124,10 @@ class Instance:
     name: str = "instance"
     task_ids: np.ndarray | None = field(default=None)
     depot_ids: np.ndarray | None = field(default=None)
+    costs: np.ndarray | None = None
+    service: np.ndarray | None = None
+    speeds: np.ndarray | None = None
+    embedded: bool = False
 
     def __post_init__(self) -> None:
         tasks = _points("tasks", self.tasks, allow_empty=True)
@@ -66,6 +141,8 @@ class Instance:
         object.__setattr__(self, "depots", depots)
         object.__setattr__(self, "num_robots", m)
         if self.starts is not None:
+            if self.costs is not None:
+                raise HaloError("robots away from their depots need Euclidean costs")
             starts = _points("starts", self.starts)
             if len(starts) != m:
                 raise HaloError(f"starts has {len(starts)} rows for {m} robots")
@@ -79,8 +156,18 @@ class Instance:
                 raise HaloError(f"{label} must have shape ({n},), got {ids.shape}")
             ids.setflags(write=False)
             object.__setattr__(self, label, ids)
-        if len(np.unique(np.concatenate([self.depot_ids, self.task_ids]))) != k + len(tasks):
+        node_ids = np.concatenate([self.depot_ids, self.task_ids])
+        if len(np.unique(node_ids)) != k + len(tasks):
             raise HaloError("node ids of depots and tasks must be unique")
+        if self.costs is not None:
+            object.__setattr__(self, "costs", check_costs(self.costs, node_ids))
+        elif self.embedded:
+            raise HaloError("embedded positions need a cost matrix")
+        if self.service is not None:
+            service = _vector("service times", self.service, len(tasks), positive=False)
+            object.__setattr__(self, "service", service)
+        if self.speeds is not None:
+            object.__setattr__(self, "speeds", _vector("speeds", self.speeds, m, positive=True))
 
     @property
     def num_tasks(self) -> int:
@@ -89,12 +176,44 @@ class Instance:
     @property
     def robot_depots(self) -> np.ndarray:
         """Each robot's depot, shape ``(M, 2)``."""
-        return self.depots[np.arange(self.num_robots) % len(self.depots)]
+        return self.depots[self.robot_depot_nodes]
+
+    @property
+    def robot_depot_nodes(self) -> np.ndarray:
+        """Each robot's depot as a node index (a row of ``costs``), shape ``(M,)``."""
+        return np.arange(self.num_robots) % len(self.depots)
 
     @property
     def robot_starts(self) -> np.ndarray:
         """Each robot's current location, shape ``(M, 2)``."""
         return self.robot_depots if self.starts is None else self.starts
+
+    @property
+    def service_times(self) -> np.ndarray:
+        """Each task's service time, shape ``(N,)`` (zeros by default)."""
+        return np.zeros(self.num_tasks) if self.service is None else self.service
+
+    @property
+    def robot_speeds(self) -> np.ndarray:
+        """Each robot's speed, shape ``(M,)`` (ones by default)."""
+        return np.ones(self.num_robots) if self.speeds is None else self.speeds
+
+    @property
+    def euclidean(self) -> bool:
+        """Costs are Euclidean distances between positions (no explicit matrix)."""
+        return self.costs is None
+
+    @property
+    def timed(self) -> bool:
+        """Service times or speeds other than the defaults change route times."""
+        return (self.service is not None and bool(self.service.any())) or (
+            self.speeds is not None and bool((self.speeds != 1).any())
+        )
+
+    @property
+    def symmetric(self) -> bool:
+        """Travel costs are the same both ways (always so for Euclidean costs)."""
+        return self.costs is None or bool(np.array_equal(self.costs, self.costs.T))
 
     @property
     def scale(self) -> float:
@@ -103,17 +222,58 @@ class Instance:
         side = float((pts.max(axis=0) - pts.min(axis=0)).max())
         return side if side > 0 else 1.0
 
+    def travel_matrix(self) -> np.ndarray:
+        """Travel costs between the nodes (depots, then tasks), shape ``(K + N, K + N)``.
+
+        The explicit matrix, or the Euclidean distances of the positions (computed; at
+        ``8 (K + N)^2`` bytes, meant for offline sizes).
+        """
+        if self.costs is not None:
+            return self.costs
+        pts = np.concatenate([self.depots, self.tasks])
+        return cdist(pts, pts)
+
+    def visit_times(self) -> np.ndarray:
+        """Time for robot ``i`` to go from its start to task ``j``, serve it and reach its
+        depot: shape ``(N, M)``."""
+        if self.costs is None:
+            there = np.linalg.norm(self.tasks[:, None] - self.robot_starts[None], axis=-1)
+            there += np.linalg.norm(self.tasks[:, None] - self.robot_depots[None], axis=-1)
+        else:
+            k, depot = len(self.depots), self.robot_depot_nodes
+            there = self.costs[depot, k:].T + self.costs[k:, depot]
+        return there / self.robot_speeds + self.service_times[:, None]
+
     def lower_bound(self) -> float:
-        """``max_j min_i |l_i - t_j| + |t_j - d_i|``: no route can beat it."""
+        """``max_j min_i`` of :meth:`visit_times`: no route can beat it."""
         if self.num_tasks == 0:
             return 0.0
-        starts, ends = self.robot_starts, self.robot_depots
-        to_start = np.linalg.norm(self.tasks[:, None] - starts[None], axis=-1)
-        to_end = np.linalg.norm(self.tasks[:, None] - ends[None], axis=-1)
-        return float((to_start + to_end).min(axis=1).max())
+        return float(self.visit_times().min(axis=1).max())
+
+    def route_time(self, robot: int, route: np.ndarray) -> float:
+        """Time of robot ``robot`` on ``route`` (task indices in visiting order): its travel
+        from its start through the tasks to its depot over its speed, plus the tasks' service
+        times. An empty route takes 0 (the robot stays home)."""
+        route = np.asarray(route, dtype=np.int64)
+        if len(route) == 0:
+            return 0.0
+        if self.costs is None:
+            start, end = self.robot_starts[robot], self.robot_depots[robot]
+            travel = route_length(start, end, self.tasks[route])
+        else:
+            depot = self.robot_depot_nodes[robot]
+            nodes = np.concatenate([[depot], len(self.depots) + route, [depot]])
+            travel = float(self.costs[nodes[:-1], nodes[1:]].sum())
+        if self.speeds is None and self.service is None:
+            return travel
+        return travel / float(self.robot_speeds[robot]) + float(self.service_times[route].sum())
 
     def with_robots(self, num_robots: int) -> Instance:
         """The same nodes with another fleet size (robot ``i`` at depot ``i mod K``)."""
+        if self.speeds is not None and num_robots != self.num_robots:
+            raise HaloError(
+                f"the instance gives speeds of {self.num_robots} robots, not {num_robots}"
+            )
         return Instance(
             self.tasks,
             self.depots,
@@ -121,4 +281,8 @@ class Instance:
             name=self.name,
             task_ids=self.task_ids,
             depot_ids=self.depot_ids,
+            costs=self.costs,
+            service=self.service,
+            speeds=self.speeds,
+            embedded=self.embedded,
         )

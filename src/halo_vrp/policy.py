@@ -36,7 +36,7 @@ from halo_vrp.graph import build_graph
 from halo_vrp.instance import Instance
 from halo_vrp.load_rounds import hull_rounds
 from halo_vrp.model import HaloNet, masked_log_softmax
-from halo_vrp.routing.base import Router, route_allocation
+from halo_vrp.routing.base import Router, route_allocation, route_shares
 from halo_vrp.solution import Solution
 
 # Load feedback, chosen on generated dev instances (99 tasks, 5 robots, one random depot):
@@ -240,14 +240,7 @@ def allocate(
         gen = torch.Generator().manual_seed(int(seed))
         drawn = sample_assignments(logp, samples, gen)  # (T, S, N)
         assign = torch.cat([assign[:, None], drawn], 1).reshape(-1, instance.num_tasks)
-    k = assign.shape[0]
-    lengths, routes = route_allocation(
-        router,
-        np.repeat(instance.tasks[None], k, 0),
-        assign.numpy(),
-        np.repeat(instance.robot_starts[None], k, 0),
-        np.repeat(instance.robot_depots[None], k, 0),
-    )
+    lengths, routes = route_shares(router, instance, assign.numpy())
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the trained anchors win ties
     runtime = time.perf_counter() - t0
     return Solution(instance, routes[best], method, runtime, seed)

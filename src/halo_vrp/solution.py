@@ -10,17 +10,6 @@ from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 
 
-def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
-    """Length of the path ``start -> points[0] -> ... -> points[-1] -> end``.
-
-    An empty route has length 0 (the robot stays home).
-    """
-    if len(points) == 0:
-        return 0.0
-    path = np.concatenate([start[None], points, end[None]])
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-
-
 @dataclass
 class Solution:
     """Routes for an instance.
@@ -46,12 +35,10 @@ class Solution:
         self.routes = [np.asarray(r, dtype=np.int64).reshape(-1) for r in self.routes]
 
     def route_lengths(self) -> np.ndarray:
-        """Closed-route length of each robot, shape ``(M,)``, in instance units."""
+        """Each robot's route time, shape ``(M,)``, in instance units
+        (:meth:`Instance.route_time`: the route's length when speeds are 1 and service is 0)."""
         inst = self.instance
-        starts, ends = inst.robot_starts, inst.robot_depots
-        return np.array(
-            [route_length(starts[i], ends[i], inst.tasks[r]) for i, r in enumerate(self.routes)]
-        )
+        return np.array([inst.route_time(i, r) for i, r in enumerate(self.routes)], float)
 
     def makespan(self) -> float:
         lengths = self.route_lengths()

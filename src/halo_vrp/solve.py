@@ -102,6 +102,14 @@ METHODS: dict[str, Callable[[Instance, SolveOptions], Solution]] = {
     "lkh": _lkh,
 }
 DEFAULT_METHOD = "halo"
+# Methods that take asymmetric costs: the others reverse paths (2-opt) or need LKH's TSP form.
+ASYMMETRIC_METHODS = ("ortools",)
+
+
+def default_method(instance: Instance) -> str:
+    """The method ``solve`` uses when none is named: :data:`DEFAULT_METHOD`, or OR-Tools for
+    asymmetric costs, which only it takes."""
+    return DEFAULT_METHOD if instance.symmetric else "ortools"
 
 
 def _run(instance: Instance, method: str, opts: SolveOptions, polish_s: float) -> Solution:
@@ -116,19 +124,24 @@ def _run(instance: Instance, method: str, opts: SolveOptions, polish_s: float) -
 
 
 @functools.cache
-def _warm_up(method: str, model: str, polish: bool) -> None:
+def _warm_up(method: str, model: str, polish: bool, matrix: bool) -> None:
     """Load weights and numba's compiled kernels once per process, before any clock starts.
 
     Like model loading, this one-off cost (about a second from numba's cache)
     is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm. It runs on
     one thread and on every core: the router has a serial kernel and a parallel one
-    (:mod:`halo_vrp.threads`), each compiled or loaded on first use.
+    (:mod:`halo_vrp.threads`), each compiled or loaded on first use, for coordinates or for a
+    cost ``matrix``.
     """
     if method in ("ortools", "lkh"):
         return
+    from dataclasses import replace
+
     from halo_vrp.generate import generate
 
     tiny = generate(6, 2, seed=0, name="warm-up")
+    if matrix:
+        tiny = replace(tiny, costs=tiny.travel_matrix())
     for threads in sorted({1, solve_threads(SERIAL_BELOW_TASKS)}):
         with pools(threads):
             _run(
@@ -138,22 +151,30 @@ def _warm_up(method: str, model: str, polish: bool) -> None:
 
 def solve(
     instance: Instance,
-    method: str = DEFAULT_METHOD,
+    method: str | None = None,
     *,
     polish_s: float = 0.0,
     **options,
 ) -> Solution:
     """Solve one instance with a named method, then polish it for ``polish_s`` seconds.
 
-    ``options`` are the fields of :class:`SolveOptions`. The returned solution is validated;
-    its ``runtime_s`` covers construction and polish (not model loading).
+    ``method=None`` picks :func:`default_method`. ``options`` are the fields of
+    :class:`SolveOptions`. The returned solution is validated; its ``runtime_s`` covers
+    construction and polish (not model loading).
     """
+    method = default_method(instance) if method is None else method
     if method not in METHODS:
         raise HaloError(f"unknown method {method!r}; choose from {', '.join(sorted(METHODS))}")
     if not polish_s >= 0:
         raise HaloError(f"polish time must be >= 0, got {polish_s}")
+    if not instance.symmetric and (method not in ASYMMETRIC_METHODS or polish_s > 0):
+        what = "the polish" if method in ASYMMETRIC_METHODS else f"method {method}"
+        raise HaloError(
+            f"{what} needs symmetric costs and this instance's are asymmetric "
+            f"(methods for them: {', '.join(ASYMMETRIC_METHODS)}, without polish)"
+        )
     opts = SolveOptions(**options)
-    _warm_up(method, opts.model, polish_s > 0)
+    _warm_up(method, opts.model, polish_s > 0, not instance.euclidean)
     if method == "halo":  # the network's trace for this task count (once per process)
         from halo_vrp.traced import warm_up
 

@@ -1,13 +1,23 @@
 """Compiled route-state primitives and moves for the min-max local search in ``polish``.
 
-The state is a set of arrays shared by every function here (all node indices are rows of ``xy``):
+Nodes are numbered: tasks ``0 .. N - 1``, then robot ``r``'s start at ``N + r``, its end at
+``N + M + r``. The costs are a tuple ``cost = (xy, matrix, inv_scale, inv_speed, service)``:
 
-- ``xy``: ``(N + 2M, 2)``: tasks, then robot ``r``'s start at ``N + r``, its end at ``N + M + r``.
+- ``xy``: ``(N + 2M, 2)`` coordinates, the travel cost being their distance times
+  ``inv_scale``; or ``matrix``: ``(N + 2M, N + 2M)`` travel costs already scaled (then ``xy``
+  is empty, and ``matrix`` is empty otherwise);
+- ``inv_speed``: ``(M,)``, one over each robot's speed; ``service``: ``(N + 2M,)``, each
+  node's service time (0 at starts and ends), in the scaled unit.
+
+A route's time is its travel over its robot's speed plus its tasks' service times. The route
+state is a set of arrays shared by every function here:
+
 - ``seq``: ``(M, N + 2)``: route ``r`` is ``seq[r, 0 .. size[r] + 1]``, its start and end node
   bracketing its tasks at positions ``1 .. size[r]``.
-- ``size``: ``(M,)``; ``cum``: ``(M, N + 2)``, path length from the start to each position;
-  ``length``: ``(M,)``, the route length (0 for an empty route: the robot stays home, even when
-  start and end differ; ``cum[r, size[r] + 1]`` is always the start-to-end path length);
+- ``size``: ``(M,)``; ``cum``: ``(M, N + 2)``, travel from the start to each position;
+  ``scum``: ``(M, N + 2)``, service of the tasks up to each position; ``length``: ``(M,)``, the
+  route time (0 for an empty route: the robot stays home, even when start and end differ;
+  ``cum[r, size[r] + 1]`` is always the start-to-end travel);
   ``route_of``, ``pos``: ``(N,)``, where each task is (``-1`` while removed).
 - ``touched``: ``(M,)`` bool, set on every route a move changes, so callers copy only those.
 
@@ -29,10 +39,21 @@ FULL_SCAN = 40  # routes up to this many tasks are searched pair by pair, larger
 
 
 @njit(cache=True, inline="always")
-def dist(xy, a, b):
+def dist(cost, a, b):
+    """Travel cost from node ``a`` to node ``b`` (scaled)."""
+    matrix = cost[1]
+    if matrix.shape[0] > 0:
+        return matrix[a, b]
+    xy = cost[0]
     dx = xy[a, 0] - xy[b, 0]
     dy = xy[a, 1] - xy[b, 1]
-    return math.sqrt(dx * dx + dy * dy)
+    return math.sqrt(dx * dx + dy * dy) * cost[2]
+
+
+@njit(cache=True, inline="always")
+def route_time(cost, r, travel, service):
+    """Time of robot ``r`` on a route of ``travel`` and ``service``."""
+    return travel * cost[3][r] + service
 
 
 @njit(cache=True)
@@ -49,28 +70,37 @@ def uniform(rng):
 
 
 @njit(cache=True)
-def refresh(xy, seq, size, cum, length, route_of, pos, touched, r):
-    """Recompute route ``r``'s prefix lengths, length and task index after any edit."""
+def refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r):
+    """Recompute route ``r``'s prefix sums, time and task index after any edit."""
     s = size[r]
+    service = cost[4]
     cum[r, 0] = 0.0
+    scum[r, 0] = 0.0
     for p in range(1, s + 2):
-        cum[r, p] = cum[r, p - 1] + dist(xy, seq[r, p - 1], seq[r, p])
+        cum[r, p] = cum[r, p - 1] + dist(cost, seq[r, p - 1], seq[r, p])
+        scum[r, p] = scum[r, p - 1] + service[seq[r, p]]
         if p <= s:
             t = seq[r, p]
             route_of[t] = r
             pos[t] = p
-    length[r] = cum[r, s + 1] if s > 0 else 0.0
+    length[r] = route_time(cost, r, cum[r, s + 1], scum[r, s]) if s > 0 else 0.0
     touched[r] = True
 
 
 @njit(cache=True, inline="always")
 def accepts(old_a, old_b, new_a, new_b):
-    """Gain of a two-route move, or a value <= 0 when the pair-lexicographic rule refuses it."""
+    """Gain of a two-route move, or a value <= 0 when the pair-lexicographic rule refuses it.
+
+    A move that shortens the longer route always has a positive gain, even when the pair's
+    total grows by more than twice as much (a task sent to an idle robot far away, or to a
+    fast one): it ranks after every move whose blend of the two is positive.
+    """
     om = max(old_a, old_b)
     nm = max(new_a, new_b)
     saved = old_a + old_b - new_a - new_b
     if nm < om - EPS:
-        return 2.0 * (om - nm) + saved + EPS
+        blend = 2.0 * (om - nm) + saved
+        return blend + EPS if blend > 0 else EPS * (1.0 + (om - nm) / (om + EPS))
     if nm <= om and saved > EPS:
         return saved
     return -1.0
@@ -83,14 +113,18 @@ def _copy_back(seq, r, buf, n):
 
 
 @njit(cache=True)
-def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, empties, buf, buf2):
+def inter_task(
+    u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties, buf, buf2
+):
     """Apply the best improving move taking task ``u`` to another route; return it or -1.
 
     Candidates: relocate the segment of 1-3 tasks starting at ``u`` next to one of ``u``'s
     ``k`` nearest tasks ``v`` in another route (both sides, both orientations) or into an empty
     route; swap ``u`` with ``v`` or a neighbour of ``v``; 2-opt* joining ``u`` and ``v`` (tails
-    exchanged, each route keeping its own end depot).
+    exchanged, each route keeping its own end depot). Travel is summed first, then turned
+    into each route's time.
     """
+    svc = cost[4]
     a = route_of[u]
     pu = pos[u]
     sa = size[a]
@@ -126,20 +160,22 @@ def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, em
             nn = seq[a, kend + 1]
             last = seq[a, kend]
             internal = cum[a, kend] - cum[a, pu]
+            moved = scum[a, kend] - scum[a, pu - 1]  # the segment's service
             na = 0.0
             if sa - ln > 0:
-                na = cum[a, sa + 1] - dist(xy, pp, u) - dist(xy, last, nn) + dist(xy, pp, nn)
-                na -= internal
+                na = cum[a, sa + 1] - dist(cost, pp, u) - dist(cost, last, nn) + dist(cost, pp, nn)
+                na = route_time(cost, a, na - internal, scum[a, sa] - moved)
             for gi in range(2 if v >= 0 else 1):
                 g = pv + gi
                 x = seq[b, g - 1]
                 y = seq[b, g]
-                base = cum[b, sb + 1] - dist(xy, x, y) + internal
+                base = cum[b, sb + 1] - dist(cost, x, y) + internal
                 for rev in range(2):
                     if rev == 0:
-                        nb = base + dist(xy, x, u) + dist(xy, last, y)
+                        nb = base + dist(cost, x, u) + dist(cost, last, y)
                     else:
-                        nb = base + dist(xy, x, last) + dist(xy, u, y)
+                        nb = base + dist(cost, x, last) + dist(cost, u, y)
+                    nb = route_time(cost, b, nb, scum[b, sb] + moved)
                     gain = accepts(la, lb, na, nb)
                     if gain > best:
                         best = gain
@@ -160,10 +196,10 @@ def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, em
             w = seq[b, j]
             bp = seq[b, j - 1]
             bn = seq[b, j + 1]
-            na = cum[a, sa + 1] - dist(xy, ap, u) - dist(xy, u, an) + dist(xy, ap, w)
-            na += dist(xy, w, an)
-            nb = cum[b, sb + 1] - dist(xy, bp, w) - dist(xy, w, bn) + dist(xy, bp, u)
-            nb += dist(xy, u, bn)
+            na = cum[a, sa + 1] - dist(cost, ap, u) - dist(cost, u, an) + dist(cost, ap, w)
+            na = route_time(cost, a, na + dist(cost, w, an), scum[a, sa] - svc[u] + svc[w])
+            nb = cum[b, sb + 1] - dist(cost, bp, w) - dist(cost, w, bn) + dist(cost, bp, u)
+            nb = route_time(cost, b, nb + dist(cost, u, bn), scum[b, sb] - svc[w] + svc[u])
             gain = accepts(la, lb, na, nb)
             if gain > best:
                 best = gain
@@ -172,15 +208,17 @@ def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, em
                 p1 = j
         # 2-opt*, u then v: a' = a[..pu] + b[pv..sb] + ea, b' = b[..pv-1] + a[pu+1..sa] + eb
         eb = seq[b, sb + 1]
-        na = cum[a, pu] + dist(xy, u, v) + cum[b, sb] - cum[b, pv] + dist(xy, seq[b, sb], ea)
+        na = cum[a, pu] + dist(cost, u, v) + cum[b, sb] - cum[b, pv] + dist(cost, seq[b, sb], ea)
+        na = route_time(cost, a, na, scum[a, pu] + scum[b, sb] - scum[b, pv - 1])
         x = seq[b, pv - 1]
         nb = 0.0
         if pv - 1 + sa - pu > 0:
             if pu < sa:
-                nb = cum[b, pv - 1] + dist(xy, x, seq[a, pu + 1]) + cum[a, sa] - cum[a, pu + 1]
-                nb += dist(xy, seq[a, sa], eb)
+                nb = cum[b, pv - 1] + dist(cost, x, seq[a, pu + 1]) + cum[a, sa] - cum[a, pu + 1]
+                nb += dist(cost, seq[a, sa], eb)
             else:
-                nb = cum[b, pv - 1] + dist(xy, x, eb)
+                nb = cum[b, pv - 1] + dist(cost, x, eb)
+            nb = route_time(cost, b, nb, scum[b, pv - 1] + scum[a, sa] - scum[a, pu])
         gain = accepts(la, lb, na, nb)
         if gain > best:
             best = gain
@@ -188,15 +226,17 @@ def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, em
             bb = b
             p1 = pv
         # 2-opt*, v then u: b' = b[..pv] + a[pu..sa] + eb, a' = a[..pu-1] + b[pv+1..sb] + ea
-        nb = cum[b, pv] + dist(xy, v, u) + cum[a, sa] - cum[a, pu] + dist(xy, seq[a, sa], eb)
+        nb = cum[b, pv] + dist(cost, v, u) + cum[a, sa] - cum[a, pu] + dist(cost, seq[a, sa], eb)
+        nb = route_time(cost, b, nb, scum[b, pv] + scum[a, sa] - scum[a, pu - 1])
         x = seq[a, pu - 1]
         na = 0.0
         if pu - 1 + sb - pv > 0:
             if pv < sb:
-                na = cum[a, pu - 1] + dist(xy, x, seq[b, pv + 1]) + cum[b, sb] - cum[b, pv + 1]
-                na += dist(xy, seq[b, sb], ea)
+                na = cum[a, pu - 1] + dist(cost, x, seq[b, pv + 1]) + cum[b, sb] - cum[b, pv + 1]
+                na += dist(cost, seq[b, sb], ea)
             else:
-                na = cum[a, pu - 1] + dist(xy, x, ea)
+                na = cum[a, pu - 1] + dist(cost, x, ea)
+            na = route_time(cost, a, na, scum[a, pu - 1] + scum[b, sb] - scum[b, pv])
         gain = accepts(la, lb, na, nb)
         if gain > best:
             best = gain
@@ -257,13 +297,13 @@ def inter_task(u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, em
         _copy_back(seq, cb, buf2, m2)
         size[ca] = n - 2
         size[cb] = m2 - 2
-    refresh(xy, seq, size, cum, length, route_of, pos, touched, a)
-    refresh(xy, seq, size, cum, length, route_of, pos, touched, b)
+    refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, a)
+    refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, b)
     return b
 
 
 @njit(cache=True)
-def intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf):
+def intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf):
     """2-opt and or-opt (segments of 1-3, both orientations) on route ``r`` to a local optimum.
 
     Returns whether the route changed.
@@ -295,8 +335,8 @@ def intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, b
                     x2 = seq[r, lo + 1]
                     y1 = seq[r, hi]
                     y2 = seq[r, hi + 1]
-                    delta = dist(xy, x1, y1) + dist(xy, x2, y2) - dist(xy, x1, x2)
-                    delta -= dist(xy, y1, y2)
+                    delta = dist(cost, x1, y1) + dist(cost, x2, y2) - dist(cost, x1, x2)
+                    delta -= dist(cost, y1, y2)
                     if delta < -EPS:
                         _reverse(seq, r, lo + 1, hi)
                         improved = True
@@ -306,17 +346,17 @@ def intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, b
                     x2 = seq[r, lo]
                     y1 = seq[r, hi - 1]
                     y2 = seq[r, hi]
-                    delta = dist(xy, x1, y1) + dist(xy, x2, y2) - dist(xy, x1, x2)
-                    delta -= dist(xy, y1, y2)
+                    delta = dist(cost, x1, y1) + dist(cost, x2, y2) - dist(cost, x1, x2)
+                    delta -= dist(cost, y1, y2)
                     if delta < -EPS:
                         _reverse(seq, r, lo, hi - 1)
                         improved = True
                         break
-                if _or_opt(r, i, j, xy, seq, size, buf):
+                if _or_opt(r, i, j, cost, seq, size, buf):
                     improved = True
                     break
             if improved:
-                refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+                refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
                 changed = True
                 break
     return changed
@@ -333,7 +373,7 @@ def _reverse(seq, r, i, j):
 
 
 @njit(cache=True)
-def _or_opt(r, i, j, xy, seq, size, buf):
+def _or_opt(r, i, j, cost, seq, size, buf):
     """Move the segment of 1-3 tasks starting at position ``i`` next to position ``j``."""
     s = size[r]
     for ln in range(1, 4):
@@ -346,18 +386,18 @@ def _or_opt(r, i, j, xy, seq, size, buf):
         nn = seq[r, kend + 1]
         f = seq[r, i]
         last = seq[r, kend]
-        removed = dist(xy, pp, nn) - dist(xy, pp, f) - dist(xy, last, nn)
+        removed = dist(cost, pp, nn) - dist(cost, pp, f) - dist(cost, last, nn)
         for g in (j, j + 1):
             if not (g <= i - 1 or g >= kend + 2):
                 continue
             x = seq[r, g - 1]
             y = seq[r, g]
-            base = removed - dist(xy, x, y)
+            base = removed - dist(cost, x, y)
             for rev in range(2):
                 if rev == 0:
-                    delta = base + dist(xy, x, f) + dist(xy, last, y)
+                    delta = base + dist(cost, x, f) + dist(cost, last, y)
                 else:
-                    delta = base + dist(xy, x, last) + dist(xy, f, y)
+                    delta = base + dist(cost, x, last) + dist(cost, f, y)
                 if delta < -EPS:
                     n = 0
                     if g <= i - 1:
@@ -412,7 +452,7 @@ def empty_routes(size):
 
 @njit(cache=True)
 def local_search(
-    xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
+    cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
 ):
     """Descend with inter-route and intra-route moves from the tasks flagged in ``active``.
 
@@ -423,7 +463,7 @@ def local_search(
     n_tasks = len(route_of)
     for r in range(m):
         if touched[r]:
-            intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf)
+            intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf)
     order = np.empty(n_tasks, np.int64)
     empties = empty_routes(size)
     while True:
@@ -445,13 +485,16 @@ def local_search(
                 continue
             a = route_of[u]
             b = inter_task(
-                u, xy, seq, size, cum, length, route_of, pos, touched, knn, k, empties, buf, buf2
-            )
+                u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties,
+                buf, buf2,
+            )  # fmt: skip
             if b < 0:
                 active[u] = False
                 continue
             for r in (a, b):
-                intra_route(r, xy, seq, size, cum, length, route_of, pos, touched, knn, k, buf)
+                intra_route(
+                    r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf
+                )
                 for p in range(1, size[r] + 1):
                     active[seq[r, p]] = True
             if len(empties) > 0 or size[a] == 0 or size[b] == 0:

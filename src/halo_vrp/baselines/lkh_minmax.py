@@ -34,8 +34,15 @@ def solve_lkh(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> 
     m, n = instance.num_robots, instance.num_tasks
     if n + 1 < 3 or m > n:
         raise HaloError("the lkh method needs at least 2 tasks and no more robots than tasks")
-    nodes = np.concatenate([instance.depots, instance.tasks]) / instance.scale
-    weights = np.rint(np.linalg.norm(nodes[:, None] - nodes[None], axis=-1) * _SCALE)
+    speeds = instance.robot_speeds
+    if not instance.symmetric or np.ptp(speeds) > 0:
+        raise HaloError("the lkh method needs symmetric costs and robots of one speed")
+    # A task's service time split over the two edges that meet it in any route: a route's
+    # weight is then its time, as LKH-3's min-max objective needs.
+    half = 0.5 * np.concatenate([[0.0], instance.service_times])
+    times = instance.travel_matrix() / speeds[0] + half[:, None] + half[None]
+    np.fill_diagonal(times, 0.0)
+    weights = np.rint(times * (_SCALE / instance.scale))
     problem = (
         f"NAME : {instance.name}\nTYPE : TSP\nDIMENSION : {n + 1}\n"
         "EDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : FULL_MATRIX\nEDGE_WEIGHT_SECTION\n"

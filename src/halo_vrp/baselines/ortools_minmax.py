@@ -2,8 +2,9 @@
 
 One vehicle per robot, starting at its location and ending at its depot (offline, and re-solved
 over a receding horizon online: :class:`halo_vrp.online.central.OrtoolsRH`). Arc costs are the
-distances scaled to integers; the distance dimension's global span cost (coefficient 100) makes
-the longest route dominate the objective. Known to leave robots unused on large instances.
+instance's own times (travel over speed, plus service) scaled to integers; the time dimension's
+global span cost (coefficient 100) makes the longest route dominate the objective. Known to
+leave robots unused on large instances.
 """
 
 from __future__ import annotations
@@ -25,32 +26,46 @@ def minmax_model(
 ) -> tuple[pywrapcp.RoutingIndexManager, pywrapcp.RoutingModel]:
     """OR-Tools' min-max routing model of ``instance`` (at least one task).
 
-    Nodes are the tasks, then every robot's start, then every robot's end; arc costs are the
-    distances in integer units, and the distance dimension's global span cost
-    (``span_coefficient``) makes the longest route dominate. ``free_unused``: leaving a start for
-    its end directly costs 0, so an unused robot's route has length 0.
+    Nodes are the tasks, then every robot's start, then every robot's end; an arc costs its
+    travel over the robot's speed plus the service at its tail, in integer units (one transit
+    callback per distinct speed; costs may be asymmetric), and the time dimension's global span
+    cost (``span_coefficient``) makes the longest route dominate. ``free_unused``: leaving a
+    start for its end directly costs 0, so an unused robot's route takes 0.
     """
     n, m = instance.num_tasks, instance.num_robots
-    points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
-    dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
-    arcs = np.rint(dist * (_UNITS / instance.scale)).astype(np.int64)
+    if instance.euclidean:
+        points = np.concatenate([instance.tasks, instance.robot_starts, instance.robot_depots])
+        travel = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    else:
+        depot = instance.robot_depot_nodes
+        nodes = np.concatenate([len(instance.depots) + np.arange(n), depot, depot])
+        travel = instance.costs[np.ix_(nodes, nodes)]
+    service = np.concatenate([instance.service_times, np.zeros(2 * m)])[:, None]
     starts = [n + i for i in range(m)]
     ends = [n + m + i for i in range(m)]
-    if free_unused:
-        for i in range(m):
-            arcs[starts[i], ends[i]] = 0
+    speeds = instance.robot_speeds
+    arcs = {}  # speed -> integer arc times (V, V)
+    for speed in np.unique(speeds):
+        times = np.rint((travel / speed + service) * (_UNITS / instance.scale)).astype(np.int64)
+        if free_unused:
+            times[starts, ends] = 0
+        arcs[float(speed)] = times
 
-    manager = pywrapcp.RoutingIndexManager(len(points), m, starts, ends)
+    manager = pywrapcp.RoutingIndexManager(len(travel), m, starts, ends)
     model = pywrapcp.RoutingModel(manager)
-    arc_list = arcs.tolist()
+    transits = {}
+    for speed, times in arcs.items():
+        arc_list = times.tolist()
 
-    def distance(from_index: int, to_index: int) -> int:
-        return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
+        def arc_time(from_index: int, to_index: int, arc_list=arc_list) -> int:
+            return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
 
-    transit = model.RegisterTransitCallback(distance)
-    model.SetArcCostEvaluatorOfAllVehicles(transit)
-    horizon = int(arcs.max()) * (n + 2) + 1  # no route can be longer
-    model.AddDimension(transit, 0, horizon, True, "distance")
+        transits[speed] = model.RegisterTransitCallback(arc_time)
+    vehicle_transits = [transits[float(v)] for v in speeds]
+    for i, transit in enumerate(vehicle_transits):
+        model.SetArcCostEvaluatorOfVehicle(transit, i)
+    horizon = max(int(t.max()) for t in arcs.values()) * (n + 2) + 1  # no route takes longer
+    model.AddDimensionWithVehicleTransits(vehicle_transits, 0, horizon, True, "distance")
     model.GetDimensionOrDie("distance").SetGlobalSpanCostCoefficient(span_coefficient)
     return manager, model
 

@@ -22,13 +22,16 @@ from halo_vrp.baselines._moves import (
     local_search,
     randint,
     refresh,
+    route_time,
     uniform,
 )
+from halo_vrp.errors import HaloError
+from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
 
 
 @njit(cache=True)
-def _ruin(xy, seq, size, cum, length, route_of, pos, touched, knn, rng, qmax, removed):
+def _ruin(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, rng, qmax, removed):
     """Take a task and up to ``qmax - 1`` of its nearest tasks out; return how many."""
     m = len(size)
     n_tasks = len(route_of)
@@ -56,18 +59,20 @@ def _ruin(xy, seq, size, cum, length, route_of, pos, touched, knn, rng, qmax, re
         if w - 1 < s:
             seq[r, w] = seq[r, s + 1]
             size[r] = w - 1
-            refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+            refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
     for i in range(nrem):
         route_of[removed[i]] = -1
     return nrem
 
 
 @njit(cache=True)
-def _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, nrem, limit):
-    """Insert the removed tasks one by one, in random order, each where it costs least.
+def _recreate(
+    cost, seq, size, cum, scum, length, route_of, pos, touched, rng, removed, nrem, limit
+):
+    """Insert the removed tasks one by one, in random order, each where it costs least time.
 
-    An insertion that would make its route longer than ``limit`` ranks after every one that
-    does not, and among those by the length it produces, so that the makespan grows last.
+    An insertion that would make its route take longer than ``limit`` ranks after every one
+    that does not, and among those by the time it produces, so that the makespan grows last.
     """
     m = len(size)
     for i in range(nrem - 1, 0, -1):
@@ -85,9 +90,10 @@ def _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, 
             for g in range(1, s + 2):
                 x = seq[r, g - 1]
                 y = seq[r, g]
-                delta = dist(xy, x, t) + dist(xy, t, y)
+                delta = dist(cost, x, t) + dist(cost, t, y)
                 if s > 0:
-                    delta -= dist(xy, x, y)
+                    delta -= dist(cost, x, y)
+                delta = route_time(cost, r, delta, cost[4][t])
                 new_len = length[r] + delta
                 key = delta if new_len <= limit else 1e6 + new_len
                 if key < best_key:
@@ -100,7 +106,7 @@ def _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, 
             seq[r, p + 1] = seq[r, p]
         seq[r, best_g] = t
         size[r] = s + 1
-        refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+        refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
 
 
 @njit(cache=True)
@@ -110,8 +116,8 @@ def _value(length):
 
 @njit(cache=True)
 def _ils(
-    xy, seq, size, cum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
-    cur_seq, cur_size, cur_cum, cur_length, best_seq, best_size, best_len,
+    cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
+    cur_seq, cur_size, cur_cum, cur_scum, cur_length, best_seq, best_size, best_len,
     iters, prog0, prog_step, qmax, threshold,
 ):  # fmt: skip
     """Run ``iters`` ruin-recreate-descend steps from the accepted state ``cur_*``.
@@ -128,15 +134,19 @@ def _ils(
         progress = min(prog0 + it * prog_step, 1.0)
         touched[:] = False
         limit = length.max()
-        nrem = _ruin(xy, seq, size, cum, length, route_of, pos, touched, knn, rng, qmax, removed)
-        _recreate(xy, seq, size, cum, length, route_of, pos, touched, rng, removed, nrem, limit)
+        nrem = _ruin(
+            cost, seq, size, cum, scum, length, route_of, pos, touched, knn, rng, qmax, removed
+        )
+        _recreate(
+            cost, seq, size, cum, scum, length, route_of, pos, touched, rng, removed, nrem, limit
+        )
         active[:] = False
         for r in range(m):
             if touched[r]:
                 for p in range(1, size[r] + 1):
                     active[seq[r, p]] = True
-        local_search(xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng,
-                     buf, buf2)  # fmt: skip
+        local_search(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active,
+                     rng, buf, buf2)  # fmt: skip
         val = _value(length)
         ms = length.max()
         tot = length.sum()
@@ -152,6 +162,7 @@ def _ils(
                     cur_seq[r, :] = seq[r, :]
                     cur_size[r] = size[r]
                     cur_cum[r, :] = cum[r, :]
+                    cur_scum[r, :] = scum[r, :]
                     cur_length[r] = length[r]
         else:
             for r in range(m):
@@ -159,6 +170,7 @@ def _ils(
                     seq[r, :] = cur_seq[r, :]
                     size[r] = cur_size[r]
                     cum[r, :] = cur_cum[r, :]
+                    scum[r, :] = cur_scum[r, :]
                     length[r] = cur_length[r]
                     for p in range(1, size[r] + 1):
                         route_of[seq[r, p]] = r
@@ -210,20 +222,14 @@ def polish(
         return _relabel(solution, solution.routes, t_start)
     qmax = max_removed if max_removed is not None else min(20, max(2, n // 8))
     qmax = max(1, min(qmax, n))
-    # normalised coordinates keep EPS meaningful whatever the instance's units
-    origin = np.concatenate([inst.tasks, inst.robot_starts, inst.robot_depots]).min(axis=0)
-    xy = (np.concatenate([inst.tasks, inst.robot_starts, inst.robot_depots]) - origin) / inst.scale
     width = min(n - 1, max(neighbours, qmax - 1))
-    if width > 0:
-        _, knn = cKDTree(inst.tasks).query(inst.tasks, k=width + 1)
-        knn = np.ascontiguousarray(knn[:, 1:], dtype=np.int64)
-    else:
-        knn = np.zeros((n, 0), np.int64)
+    cost, knn = _costs(inst, width)
     k = min(neighbours, width)
 
     seq = np.zeros((m, n + 2), np.int64)
     size = np.zeros(m, np.int64)
     cum = np.zeros((m, n + 2))
+    scum = np.zeros((m, n + 2))
     length = np.zeros(m)
     route_of = np.full(n, -1, np.int64)
     pos = np.zeros(n, np.int64)
@@ -233,17 +239,19 @@ def polish(
         seq[r, 1 : len(route) + 1] = route
         seq[r, len(route) + 1] = n + m + r
         size[r] = len(route)
-        refresh(xy, seq, size, cum, length, route_of, pos, touched, r)
+        refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
     rng = np.array([np.random.SeedSequence(seed).generate_state(1, np.uint64)[0]], np.uint64)
     rng = rng.view(np.int64)
     buf = np.empty(n + 2, np.int64)
     buf2 = np.empty(n + 2, np.int64)
     active = np.ones(n, np.bool_)
-    local_search(xy, seq, size, cum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2)
+    local_search(
+        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
+    )
 
     best_seq, best_size, best_len = seq.copy(), size.copy(), length.copy()
     if m > 1 and (max_iterations is None or max_iterations > 0):
-        cur = (seq.copy(), size.copy(), cum.copy(), length.copy())
+        cur = (seq.copy(), size.copy(), cum.copy(), scum.copy(), length.copy())
         done, chunk, per_iter = 0, 4, None
         while True:
             elapsed = time.perf_counter() - t_start
@@ -265,7 +273,7 @@ def polish(
                 chunk = int(max(1, min(chunk, room)))
             tic = time.perf_counter()
             _ils(
-                xy, seq, size, cum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
+                cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
                 *cur, best_seq, best_size, best_len, chunk, prog0, step, qmax, threshold,
             )  # fmt: skip
             done += chunk
@@ -280,6 +288,41 @@ def polish(
     if result.makespan() > solution.makespan():
         return _relabel(solution, solution.routes, t_start)
     return result
+
+
+def _costs(inst: Instance, width: int) -> tuple[tuple, np.ndarray]:
+    """The moves' cost tuple (:mod:`halo_vrp.baselines._moves`) and every task's ``width``
+    nearest tasks ``(N, width)``.
+
+    Costs are divided by a power of two near the instance's scale, which keeps ``EPS``
+    meaningful whatever its units and changes no bit of a distance but its exponent: a matrix
+    of the coordinates' distances gives the same moves as the coordinates. A Euclidean
+    instance keeps its coordinates (no matrix is built); an instance with a matrix has it
+    gathered over the moves' nodes (tasks, starts, ends).
+    """
+    n, m = inst.num_tasks, inst.num_robots
+    inv = 2.0 ** -np.ceil(np.log2(inst.scale))
+    service = np.concatenate([inst.service_times, np.zeros(2 * m)]) * inv
+    inv_speed = 1.0 / inst.robot_speeds
+    if inst.euclidean:
+        xy = np.concatenate([inst.tasks, inst.robot_starts, inst.robot_depots]) * inv
+        cost = (xy, np.zeros((0, 0)), 1.0, inv_speed, service)
+        if width == 0:
+            return cost, np.zeros((n, 0), np.int64)
+        _, knn = cKDTree(inst.tasks).query(inst.tasks, k=width + 1)
+        return cost, np.ascontiguousarray(knn[:, 1:], dtype=np.int64)
+    if not inst.symmetric:
+        raise HaloError("the polish needs symmetric costs (2-opt reverses paths)")
+    depot = inst.robot_depot_nodes
+    nodes = np.concatenate([len(inst.depots) + np.arange(n), depot, depot])
+    matrix = inst.costs[np.ix_(nodes, nodes)] * inv
+    cost = (np.zeros((0, 2)), matrix, inv, inv_speed, service)
+    if width == 0:
+        return cost, np.zeros((n, 0), np.int64)
+    near = matrix[:n, :n] + np.diag(np.full(n, np.inf))  # a task is not its own neighbour
+    knn = np.argpartition(near, width - 1, axis=1)[:, :width]
+    rank = np.argsort(np.take_along_axis(near, knn, axis=1), axis=1, kind="stable")
+    return cost, np.ascontiguousarray(np.take_along_axis(knn, rank, axis=1), dtype=np.int64)
 
 
 def _relabel(solution: Solution, routes: list[np.ndarray], t_start: float) -> Solution:

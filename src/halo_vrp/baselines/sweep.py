@@ -3,11 +3,13 @@
 One depot (every robot starting there): tasks sorted by angle around it are cut into ``M``
 contiguous sectors of equal estimated cost, for several rotations of the starting angle; each
 task's cost estimate is then rescaled so that its sector's total equals the sector's routed
-length, and the cuts are made again, a few times. Every pass routes all rotations' sectors in
-one router call; the best makespan seen wins.
+time, and the cuts are made again, a few times. Every pass routes all rotations' sectors in
+one router call; the best makespan seen wins. Angles come from the positions; times from the
+instance's own costs, so that slow robots end up with smaller sectors.
 
 Robots at several places: robots sharing a start and a depot form a group; tasks go to groups
-by a capacitated assignment on ``|start - t| + |t - depot|`` (``linear_sum_assignment`` over
+by a capacitated assignment on the time to visit a task from the group's start and depot
+(:meth:`~halo_vrp.instance.Instance.visit_times`; ``linear_sum_assignment`` over
 slots, as many per group as it has robots), each group sweeps its tasks among its robots, and
 groups whose routes come out long get fewer tasks in the next pass.
 """
@@ -21,7 +23,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from halo_vrp.instance import Instance
-from halo_vrp.routing import Router, get_router, route_allocation
+from halo_vrp.routing import Router, get_router, route_shares
 from halo_vrp.solution import Solution
 
 _LSA_MAX_TASKS = 2000  # above this the slot assignment matrix gets too big; assign greedily
@@ -60,7 +62,7 @@ def solve_sweep(
     if n == 0:
         routes = [np.zeros(0, np.int64) for _ in range(m)]
     elif m == 1:
-        _, out = _route(router, instance, np.zeros((1, n), np.int64))
+        _, out = route_shares(router, instance, np.zeros((1, n), np.int64))
         routes = out[0]
     else:
         groups = _groups(instance)
@@ -73,15 +75,6 @@ def solve_sweep(
     return Solution(
         instance, routes, method="sweep", runtime_s=time.perf_counter() - t_start, seed=seed
     )
-
-
-def _route(router: Router, inst: Instance, assign: np.ndarray):
-    """Route a batch of allocations ``(B, N)`` of one instance; lengths ``(B, M)`` and routes."""
-    b = len(assign)
-    tasks = np.broadcast_to(inst.tasks, (b, *inst.tasks.shape))
-    starts = np.broadcast_to(inst.robot_starts, (b, inst.num_robots, 2))
-    ends = np.broadcast_to(inst.robot_depots, (b, inst.num_robots, 2))
-    return route_allocation(router, tasks, assign, starts, ends)
 
 
 def _initial_weights(tasks: np.ndarray, centre: np.ndarray, m: int) -> np.ndarray:
@@ -158,7 +151,7 @@ def _sweep(
             sectors[g] = np.stack([_cuts(w, len(groups[g])) for w in weights])  # by position
             for r in range(rotations):
                 assign[r, members[orders[r]]] = groups[g][sectors[g][r]]
-        lengths, routes = _route(router, inst, assign)
+        lengths, routes = route_shares(router, inst, assign)
         for g, plan in enumerate(plans):
             robots = groups[g]
             if plan is None:
@@ -187,8 +180,7 @@ def _multi(inst: Instance, router: Router, groups, rotations: int, passes: int):
     """
     n, m = inst.num_tasks, inst.num_robots
     heads = np.array([g[0] for g in groups])
-    cost = np.linalg.norm(inst.tasks[:, None] - inst.robot_starts[heads][None], axis=-1)
-    cost += np.linalg.norm(inst.tasks[:, None] - inst.robot_depots[heads][None], axis=-1)
+    cost = inst.visit_times()[:, heads]
     sizes = np.array([len(g) for g in groups])
     per_robot = np.full(len(groups), -(-n // m), np.int64)
     best, best_key = None, None

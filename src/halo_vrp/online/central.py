@@ -27,9 +27,8 @@ import numpy as np
 
 from halo_vrp.baselines.ortools_minmax import ortools_routes
 from halo_vrp.errors import HaloError
-from halo_vrp.instance import Instance
+from halo_vrp.instance import Instance, route_length
 from halo_vrp.online.contract import Policy, RobotView
-from halo_vrp.solution import route_length
 
 
 @dataclass

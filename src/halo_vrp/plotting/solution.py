@@ -11,10 +11,16 @@ matplotlib.use("Agg")  # headless by default: robots and CI machines have no dis
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from halo_vrp.maps import Map  # noqa: E402
 from halo_vrp.solution import Solution  # noqa: E402
 
 
-def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = True) -> plt.Axes:
+def plot_solution(
+    solution: Solution,
+    ax: plt.Axes | None = None,
+    title: bool = True,
+    on_map: Map | None = None,
+) -> plt.Axes:
     """Draw each robot's closed route in its own colour, depots as red squares.
 
     Parameters
@@ -25,6 +31,10 @@ def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = 
         Axes to draw on; a new figure's when ``None``.
     title
         Put the instance name and makespan above the plot.
+    on_map
+        The map the instance lies on: its obstacles are drawn and every leg follows the map's
+        shortest path; without it legs are straight (and positions embedded from a matrix are
+        only a picture of the costs).
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 6))
@@ -32,13 +42,24 @@ def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = 
     cmap = plt.get_cmap("tab20" if inst.num_robots > 10 else "tab10")
     lengths = solution.route_lengths()
     longest = int(np.argmax(lengths)) if len(lengths) else -1
+    if on_map is not None and on_map.blocked is not None:
+        h, w = on_map.blocked.shape
+        extent = (0, w * on_map.cell, 0, h * on_map.cell)
+        ax.imshow(on_map.blocked, cmap="Greys", vmax=3, extent=extent, zorder=0)
     ax.scatter(*inst.tasks.T, s=8, c="0.4", zorder=2)
     for i, route in enumerate(solution.routes):
         if len(route) == 0:
             continue
-        path = np.concatenate(
-            [inst.robot_starts[i : i + 1], inst.tasks[route], inst.robot_depots[i : i + 1]]
-        )
+        if on_map is None:
+            path = np.concatenate(
+                [inst.robot_starts[i : i + 1], inst.tasks[route], inst.robot_depots[i : i + 1]]
+            )
+        else:
+            depot = inst.robot_depot_nodes[i]
+            nodes = np.concatenate([[depot], len(inst.depots) + route, [depot]])
+            path = np.concatenate(
+                [on_map.path(a, b) for a, b in zip(nodes[:-1], nodes[1:], strict=True)]
+            )
         ax.plot(
             *path.T,
             color=cmap(i % cmap.N),
@@ -55,9 +76,9 @@ def plot_solution(solution: Solution, ax: plt.Axes | None = None, title: bool = 
     return ax
 
 
-def save_solution_plot(solution: Solution, path: str | Path) -> None:
+def save_solution_plot(solution: Solution, path: str | Path, on_map: Map | None = None) -> None:
     """Write :func:`plot_solution` to an image file and close the figure."""
     fig, ax = plt.subplots(figsize=(7.5, 6))
-    plot_solution(solution, ax=ax)
+    plot_solution(solution, ax=ax, on_map=on_map)
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)

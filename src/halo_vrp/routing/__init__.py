@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from halo_vrp.errors import HaloError
-from halo_vrp.routing.base import Router, route_allocation
+from halo_vrp.routing.base import Router, route_allocation, route_shares
 from halo_vrp.routing.exact import ExactRouter, LKHRouter
 from halo_vrp.routing.numba_router import NumbaRouter
 from halo_vrp.routing.ortools_router import ORToolsRouter
@@ -39,4 +39,5 @@ __all__ = [
     "Router",
     "get_router",
     "route_allocation",
+    "route_shares",
 ]

@@ -337,19 +337,19 @@ def _path_length(d, tour) -> float:
 
 
 @nb.njit(cache=True, fastmath=True)
-def _solve_one(pts, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
-    """Route one problem: ``pts`` (shape ``(m, 2)``, ``m = c + 2``) is start, tasks, end.
+def _solve_one(d, eps, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
+    """Route one problem of costs ``d`` (shape ``(m, m)``, ``m = c + 2``: start, tasks, end).
 
-    Writes the task order (0-based task indices) to ``out[:c]`` and returns the length.
-    ``fbuf``, ``ibuf`` and ``bbuf`` are scratch reused across problems: float of length
-    ``>= m * m + 2 * m``, int of length ``>= m * k_nb + 5 * m + 1``, bool of length ``>= 2 * m``.
+    Writes the task order (0-based task indices) to ``out[:c]`` and returns the length; moves
+    must gain more than ``eps``. ``fbuf``, ``ibuf`` and ``bbuf`` are scratch reused across
+    problems: float of length ``>= 2 * m``, int of length ``>= m * k_nb + 5 * m + 1``, bool of
+    length ``>= 2 * m``.
     """
-    m = pts.shape[0]
+    m = d.shape[0]
     c = m - 2
     k = min(k_nb, m - 1)
-    d = fbuf[: m * m].reshape((m, m))
-    near = fbuf[m * m : m * m + m]
-    dist = fbuf[m * m + m : m * m + 2 * m]
+    near = fbuf[:m]
+    dist = fbuf[m : 2 * m]
     nbr = ibuf[: m * k].reshape((m, k))
     off = m * k
     tour = ibuf[off : off + m]
@@ -359,14 +359,9 @@ def _solve_one(pts, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
     queue = ibuf[off + 4 * m : off + 5 * m + 1]  # one spare slot: full and empty must differ
     queued = bbuf[:m]
     inside = bbuf[m : 2 * m]
-    _distances(pts, d)
     if c == 1:
         out[0] = 0
         return d[0, 1] + d[1, 2]
-    span = 0.0
-    for i in range(m):
-        span = max(span, abs(pts[i, 0] - pts[0, 0]), abs(pts[i, 1] - pts[0, 1]))
-    eps = 1e-12 * max(span, 1e-300)  # moves must beat rounding noise, at any coordinate scale
     srt = _neighbours(d, k, nbr, dist)
     _farthest_insertion(d, tour, nxt, near, inside)
     for i in range(m):
@@ -397,20 +392,48 @@ def _solve_one(pts, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
 
 
 @nb.njit(cache=True, fastmath=True)
+def _costs_of(g, c, starts, ends, tasks, costs, nodes, pts_buf, d) -> float:
+    """Fill ``d`` (``(c + 2, c + 2)``) with problem ``g``'s costs; the moves' ``eps``.
+
+    Coordinates (``costs`` empty): Euclidean distances of start, tasks and end. A matrix:
+    ``costs`` between the nodes ``nodes[g, :c + 2]`` (start, tasks, end).
+    """
+    m = c + 2
+    if costs.shape[0] > 0:
+        top = 0.0
+        for i in range(m):
+            a = nodes[g, i]
+            for j in range(m):
+                d[i, j] = costs[a, nodes[g, j]]
+            top = max(top, d[0, i])
+        return 1e-12 * max(top, 1e-300)
+    pts = pts_buf[:m]
+    pts[0] = starts[g]
+    pts[1 : c + 1] = tasks[g, :c]
+    pts[c + 1] = ends[g]
+    _distances(pts, d)
+    span = 0.0
+    for i in range(m):
+        span = max(span, abs(pts[i, 0] - pts[0, 0]), abs(pts[i, 1] - pts[0, 1]))
+    return 1e-12 * max(span, 1e-300)  # moves must beat rounding noise, at any coordinate scale
+
+
+@nb.njit(cache=True, fastmath=True)
 def _route_chunk(
-    ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks, max_kicks,
-    k_nb, seed, order, length,
+    ch, n_chunks, starts, ends, tasks, costs, nodes, counts, kicks, kicks_per_task,
+    kick_min_tasks, max_kicks, k_nb, seed, order, length,
 ):  # fmt: skip
     """Route problems ``ch, ch + n_chunks, ...`` of the batch into ``order`` and ``length``.
 
     Problems are dealt out round-robin to a few chunks per thread, each with its own scratch:
     allocating per problem cost as much as routing a ten-task tour.
     """
-    b = tasks.shape[0]
+    b = counts.shape[0]
     m_max = 0
     for g in range(ch, b, n_chunks):
         m_max = max(m_max, counts[g] + 2)
-    fbuf = np.empty(m_max * m_max + 2 * m_max)
+    dbuf = np.empty(m_max * m_max)
+    fbuf = np.empty(2 * m_max)
     ibuf = np.empty(m_max * min(k_nb, m_max) + 5 * m_max + 1, dtype=np.int64)
     bbuf = np.empty(2 * m_max, dtype=np.bool_)
     pts_buf = np.empty((m_max, 2))
@@ -418,10 +441,8 @@ def _route_chunk(
         c = counts[g]
         if c == 0:
             continue
-        pts = pts_buf[: c + 2]
-        pts[0] = starts[g]
-        pts[1 : c + 1] = tasks[g, :c]
-        pts[c + 1] = ends[g]
+        d = dbuf[: (c + 2) * (c + 2)].reshape((c + 2, c + 2))
+        eps = _costs_of(g, c, starts, ends, tasks, costs, nodes, pts_buf, d)
         if kicks >= 0:
             k = kicks
         elif c < kick_min_tasks:
@@ -429,31 +450,31 @@ def _route_chunk(
         else:
             k = min(max_kicks, int(kicks_per_task * c))
         max_seg = max(1, min(50, c // 3))
-        length[g] = _solve_one(pts, k, max_seg, k_nb, seed + g, order[g], fbuf, ibuf, bbuf)
+        length[g] = _solve_one(d, eps, k, max_seg, k_nb, seed + g, order[g], fbuf, ibuf, bbuf)
 
 
 @nb.njit(parallel=True, cache=True, fastmath=True)
-def _route_batch(starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks,
-                 max_kicks, k_nb, seed, n_chunks):  # fmt: skip
+def _route_batch(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
+                 kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
     """The batch's routes and lengths, chunks in parallel (:func:`_route_chunk`)."""
-    b, n = tasks.shape[0], tasks.shape[1]
-    order = np.full((b, n), -1, dtype=np.int64)
+    b = counts.shape[0]
+    order = np.full((b, width), -1, dtype=np.int64)
     length = np.zeros(b)
     for ch in nb.prange(n_chunks):
-        _route_chunk(ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task,
+        _route_chunk(ch, n_chunks, starts, ends, tasks, costs, nodes, counts, kicks, kicks_per_task,
                      kick_min_tasks, max_kicks, k_nb, seed, order, length)  # fmt: skip
     return order, length
 
 
 @nb.njit(cache=True, fastmath=True)
-def _route_batch_serial(starts, ends, tasks, counts, kicks, kicks_per_task, kick_min_tasks,
-                        max_kicks, k_nb, seed, n_chunks):  # fmt: skip
+def _route_batch_serial(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
+                        kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
     """:func:`_route_batch` on the calling thread alone: no thread pool is woken."""
-    b, n = tasks.shape[0], tasks.shape[1]
-    order = np.full((b, n), -1, dtype=np.int64)
+    b = counts.shape[0]
+    order = np.full((b, width), -1, dtype=np.int64)
     length = np.zeros(b)
     for ch in range(n_chunks):
-        _route_chunk(ch, n_chunks, starts, ends, tasks, counts, kicks, kicks_per_task,
+        _route_chunk(ch, n_chunks, starts, ends, tasks, costs, nodes, counts, kicks, kicks_per_task,
                      kick_min_tasks, max_kicks, k_nb, seed, order, length)  # fmt: skip
     return order, length
 
@@ -507,6 +528,49 @@ class NumbaRouter:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Order each problem's tasks; see :class:`halo_vrp.routing.base.Router`."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
+        no_costs, no_nodes = np.zeros((0, 0)), np.zeros((0, 0), np.int64)
+        return self._run(starts, ends, tasks, no_costs, no_nodes, counts, tasks.shape[1])
+
+    def route_costs(
+        self,
+        costs: np.ndarray,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        tasks: np.ndarray,
+        counts: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`route` under a symmetric cost matrix: nodes instead of coordinates.
+
+        Parameters
+        ----------
+        costs
+            Shape ``(V, V)``: travel costs between nodes, symmetric.
+        starts, ends
+            Shape ``(B,)``, int: each path's first and last node.
+        tasks
+            Shape ``(B, n)``, int, padded: problem ``b``'s task nodes are ``tasks[b, :counts[b]]``.
+        counts
+            Shape ``(B,)``, int.
+
+        Returns
+        -------
+        order, length
+            As :meth:`route`: ``order`` indexes ``tasks[b]``.
+        """
+        costs = np.ascontiguousarray(costs, dtype=np.float64)
+        starts, ends, counts = (np.asarray(a, dtype=np.int64) for a in (starts, ends, counts))
+        tasks = np.asarray(tasks, dtype=np.int64)
+        b, n = tasks.shape
+        if b and (counts.min() < 0 or counts.max() > n):
+            raise HaloError(f"counts must lie in [0, {n}]")
+        nodes = np.zeros((b, n + 2), np.int64)
+        nodes[:, 0] = starts
+        nodes[:, 1 : n + 1] = tasks
+        nodes[np.arange(b), counts + 1] = ends
+        empty = np.zeros((0, 2))
+        return self._run(empty, empty, np.zeros((0, 0, 2)), costs, nodes, counts, n)
+
+    def _run(self, starts, ends, tasks, costs, nodes, counts, width):
         # one thread (threads.pools, or NUMBA_NUM_THREADS=1): the serial kernel, whose result
         # is the same, without waking numba's thread pool
         threads = nb.get_num_threads()
@@ -515,7 +579,10 @@ class NumbaRouter:
             starts,
             ends,
             tasks,
+            costs,
+            nodes,
             counts,
+            int(width),
             -1 if self.kicks is None else int(self.kicks),
             float(self.kicks_per_task),
             int(self.kick_min_tasks),
