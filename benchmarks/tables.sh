@@ -3,7 +3,7 @@
 #
 #   bash benchmarks/tables.sh [TABLE ...] [--data DIR]
 #
-# TABLE: router, seed3333, paper, generalisation, mtsplib, minmax, online (default: all).
+# TABLE: router, seed3333, paper, generalisation, mtsplib, minmax, costs, online (default: all).
 # DIR: the folder of the public benchmark sets (default ../shared/benchmarks when present).
 # Each offline run is one process on one core (numba and torch at one thread), so the times
 # are per instance on one core; the online bench spreads its runs over 2 worker processes.
@@ -18,7 +18,7 @@ while [ $# -gt 0 ]; do
     *) TABLES+=("$1"); shift ;;
   esac
 done
-[ ${#TABLES[@]} -gt 0 ] || TABLES=(router seed3333 paper generalisation mtsplib minmax online)
+[ ${#TABLES[@]} -gt 0 ] || TABLES=(router seed3333 paper generalisation mtsplib minmax costs online)
 OUT=benchmarks/results
 LEARNED=halo-paper,halo-greedy,halo,halo+polish
 for table in "${TABLES[@]}"; do
@@ -30,6 +30,7 @@ for table in "${TABLES[@]}"; do
     mtsplib|minmax)
       halo bench offline --suite "$table" "${DATA[@]}" \
         --methods "ortools-1s,sweep,sweep+polish,$LEARNED" --output-dir "$OUT/offline_$table" ;;
+    costs) python benchmarks/costs.py "${DATA[@]}" ;;
     online)
       halo bench online --fleets 10x100 --seeds 20 --jobs 2 --output-dir "$OUT/online_10x100" \
         --policies halo,roster,halo-local,own-route,greedy,cbba,ortools-rh,polish-rh,oracle ;;

@@ -171,3 +171,14 @@ def test_asymmetric_costs_go_to_ortools_only():
         polish(solution, time_limit_s=None, max_iterations=5)
     with pytest.raises(HaloError, match="symmetric"):
         solve_sweep(inst)
+
+
+def test_lkh_takes_a_matrix_with_service_times():
+    pytest.importorskip("elkai")
+    from halo_vrp.baselines.lkh_minmax import solve_lkh
+
+    unit = Instance(HAND.tasks, HAND.depots, 2, costs=HAND.costs, service=HAND.service)
+    # at one speed the best split is {A, B} (2 + 3 + 4 + 1.5 = 10.5) and {C} (8 + 0.5)
+    assert solve_lkh(unit, time_limit_s=1).makespan() == pytest.approx(10.5)
+    with pytest.raises(HaloError, match="one speed"):
+        solve_lkh(HAND, time_limit_s=1)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import vrplib
 
-from halo_vrp import HaloError, Instance, Solution, generate, io
+from halo_vrp import HaloError, Instance, Solution, generate, io, solve
 
 
 def test_vrplib_round_trip_multi_depot(tmp_path):
@@ -278,3 +278,16 @@ def test_bad_npz_instances(tmp_path, arrays, message):
     np.savez(path, vehicles=2, **arrays)
     with pytest.raises(HaloError, match=message):
         io.read(path)
+
+
+@pytest.mark.parametrize("method", ["sweep", "halo"])
+def test_explicit_form_gives_the_same_answer_as_coordinates(tmp_path, method):
+    # integer coordinates, as in TSPLIB: the matrix holds bit for bit the distances the
+    # coordinate path computes, so every decision is the same
+    unit = generate(60, 4, seed=5, depot="uniform")
+    inst = Instance(np.round(unit.tasks * 1000), np.round(unit.depots * 1000), 4, name="i")
+    io.write_vrplib(tmp_path / "i.vrp", inst, explicit=True)
+    explicit = io.read(tmp_path / "i.vrp")[0]
+    a, b = solve(inst, method, seed=1), solve(explicit, method, seed=1)
+    assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
+    assert a.makespan() == b.makespan()

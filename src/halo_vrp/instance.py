@@ -4,7 +4,7 @@ Costs are the instance's own. By default they are float Euclidean distances betw
 positions; an instance may instead carry an explicit travel-cost matrix (road or warehouse
 distances), a service time per task and a speed per robot. A route's time is then its travel
 cost over its robot's speed plus its tasks' service times, and the objective is the longest
-route time (:meth:`Instance.route_time`, used by every check and report).
+route time (``Instance.route_time``, used by every check and report).
 """
 
 from __future__ import annotations
@@ -245,7 +245,7 @@ class Instance:
         return there / self.robot_speeds + self.service_times[:, None]
 
     def lower_bound(self) -> float:
-        """``max_j min_i`` of :meth:`visit_times`: no route can beat it."""
+        """``max_j min_i`` of ``visit_times``: no route can beat it."""
         if self.num_tasks == 0:
             return 0.0
         return float(self.visit_times().min(axis=1).max())

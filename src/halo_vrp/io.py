@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import vrplib
@@ -15,8 +16,10 @@ import vrplib
 from halo_vrp.edge_weights import coordinate_costs, embed, unpack_matrix
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance, check_costs
-from halo_vrp.maps import Map
 from halo_vrp.solution import Solution
+
+if TYPE_CHECKING:  # maps import scipy's graph routines, which a plain solve never needs
+    from halo_vrp.maps import Map
 
 TEXT_SUFFIXES = (".vrp", ".tsp")
 
@@ -64,7 +67,7 @@ def _split_edge_weights(text: str) -> tuple[str, np.ndarray | None]:
 
     vrplib unpacks only two of TSPLIB's matrix layouts and fails on the others, so the section
     is taken out before vrplib reads the rest (its end is found by vrplib's own rule: the next
-    ``*_SECTION`` line or ``EOF``) and unpacked by :func:`halo_vrp.edge_weights.unpack_matrix`.
+    ``*_SECTION`` line or ``EOF``) and unpacked by ``halo_vrp.edge_weights.unpack_matrix``.
     """
     lines = text.splitlines()
     heads = [i for i, line in enumerate(lines) if "EDGE_WEIGHT_SECTION" in line]
@@ -286,7 +289,7 @@ def _npz_instance(path: Path, arrays: dict, num_robots: int | None) -> Instance:
 
 
 def write_vrplib(path: str | Path, instance: Instance, *, explicit: bool = False) -> None:
-    """Write an instance as VRPLIB text (depots first), readable by :func:`read_vrplib`.
+    """Write an instance as VRPLIB text (depots first), readable by ``read_vrplib``.
 
     A Euclidean instance is written as ``EUC_2D`` coordinates, or with ``explicit`` as an
     ``EXPLICIT FULL_MATRIX`` of its float distances beside them; an instance with a cost
@@ -323,7 +326,7 @@ def write_vrplib(path: str | Path, instance: Instance, *, explicit: bool = False
 def write_npz(path: str | Path, instances: list[Instance], on_map: Map | None = None) -> None:
     """Write Euclidean single-depot instances of equal size as an npz batch (``locs``, node 0
     the depot), or one instance with costs, service times or speeds in the instance layout
-    (``dist``; read by :func:`read_npz`), with the map it lies on (:func:`read_map`)."""
+    (``dist``; read by ``read_npz``), with the map it lies on (``read_map``)."""
     if on_map is not None and len(instances) != 1:
         raise HaloError("a map goes with one instance")
     if len(instances) == 1 and (not instances[0].euclidean or instances[0].timed or on_map):
@@ -357,7 +360,9 @@ _MAP_FIELDS = ("xy", "edges", "weights", "nodes")
 
 
 def read_map(path: str | Path) -> Map | None:
-    """The map an instance npz was made on (:func:`halo_vrp.maps.map_instance`), or ``None``."""
+    """The map an instance npz was made on (``halo_vrp.maps.map_instance``), or ``None``."""
+    from halo_vrp.maps import Map
+
     path = Path(path)
     if path.suffix != ".npz":
         return None

@@ -1,7 +1,7 @@
 """Maps to instances: an occupancy grid (a warehouse with shelves) or a road graph, its
 shortest paths between depots and tasks as the instance's cost matrix.
 
-A :class:`Map` is a weighted directed graph with a position per vertex; a grid is the graph of
+A ``Map`` is a weighted directed graph with a position per vertex; a grid is the graph of
 its free cells. Shortest paths are ``scipy.sparse.csgraph``'s Dijkstra, so an instance costs
 one Dijkstra per node, and the same graph draws each leg of a route along the map.
 """

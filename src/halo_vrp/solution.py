@@ -36,7 +36,7 @@ class Solution:
 
     def route_lengths(self) -> np.ndarray:
         """Each robot's route time, shape ``(M,)``, in instance units
-        (:meth:`Instance.route_time`: the route's length when speeds are 1 and service is 0)."""
+        (``Instance.route_time``: the route's length when speeds are 1 and service is 0)."""
         inst = self.instance
         return np.array([inst.route_time(i, r) for i, r in enumerate(self.routes)], float)
 

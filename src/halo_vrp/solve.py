@@ -107,7 +107,7 @@ ASYMMETRIC_METHODS = ("ortools",)
 
 
 def default_method(instance: Instance) -> str:
-    """The method ``solve`` uses when none is named: :data:`DEFAULT_METHOD`, or OR-Tools for
+    """The method ``solve`` uses when none is named: ``DEFAULT_METHOD``, or OR-Tools for
     asymmetric costs, which only it takes."""
     return DEFAULT_METHOD if instance.symmetric else "ortools"
 
@@ -158,8 +158,8 @@ def solve(
 ) -> Solution:
     """Solve one instance with a named method, then polish it for ``polish_s`` seconds.
 
-    ``method=None`` picks :func:`default_method`. ``options`` are the fields of
-    :class:`SolveOptions`. The returned solution is validated; its ``runtime_s`` covers
+    ``method=None`` picks ``default_method``. ``options`` are the fields of
+    ``SolveOptions``. The returned solution is validated; its ``runtime_s`` covers
     construction and polish (not model loading).
     """
     method = default_method(instance) if method is None else method

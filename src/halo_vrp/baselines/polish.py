@@ -291,7 +291,7 @@ def polish(
 
 
 def _costs(inst: Instance, width: int) -> tuple[tuple, np.ndarray]:
-    """The moves' cost tuple (:mod:`halo_vrp.baselines._moves`) and every task's ``width``
+    """The moves' cost tuple (``halo_vrp.baselines._moves``) and every task's ``width``
     nearest tasks ``(N, width)``.
 
     Costs are divided by a power of two near the instance's scale, which keeps ``EPS``

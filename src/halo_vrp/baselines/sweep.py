@@ -9,7 +9,7 @@ instance's own costs, so that slow robots end up with smaller sectors.
 
 Robots at several places: robots sharing a start and a depot form a group; tasks go to groups
 by a capacitated assignment on the time to visit a task from the group's start and depot
-(:meth:`~halo_vrp.instance.Instance.visit_times`; ``linear_sum_assignment`` over
+(``Instance.visit_times``; ``linear_sum_assignment`` over
 slots, as many per group as it has robots), each group sweeps its tasks among its robots, and
 groups whose routes come out long get fewer tasks in the next pass.
 """

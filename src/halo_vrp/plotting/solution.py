@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -11,8 +12,10 @@ matplotlib.use("Agg")  # headless by default: robots and CI machines have no dis
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from halo_vrp.maps import Map  # noqa: E402
 from halo_vrp.solution import Solution  # noqa: E402
+
+if TYPE_CHECKING:
+    from halo_vrp.maps import Map
 
 
 def plot_solution(

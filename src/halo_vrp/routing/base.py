@@ -118,7 +118,7 @@ def route_shares(
     Returns
     -------
     times
-        Shape ``(B, M)``: each robot's route time (:meth:`Instance.route_time`).
+        Shape ``(B, M)``: each robot's route time (``Instance.route_time``).
     routes
         ``routes[b][i]``: robot ``i``'s task indices in allocation ``b``, in visiting order.
     """

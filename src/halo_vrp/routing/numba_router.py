@@ -539,7 +539,7 @@ class NumbaRouter:
         tasks: np.ndarray,
         counts: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`route` under a symmetric cost matrix: nodes instead of coordinates.
+        """``route`` under a symmetric cost matrix: nodes instead of coordinates.
 
         Parameters
         ----------
@@ -555,7 +555,7 @@ class NumbaRouter:
         Returns
         -------
         order, length
-            As :meth:`route`: ``order`` indexes ``tasks[b]``.
+            As ``route``: ``order`` indexes ``tasks[b]``.
         """
         costs = np.ascontiguousarray(costs, dtype=np.float64)
         starts, ends, counts = (np.asarray(a, dtype=np.int64) for a in (starts, ends, counts))
