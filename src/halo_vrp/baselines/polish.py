@@ -309,8 +309,9 @@ def _costs(inst: Instance, width: int) -> tuple[tuple, np.ndarray]:
         cost = (xy, np.zeros((0, 0)), 1.0, inv_speed, service)
         if width == 0:
             return cost, np.zeros((n, 0), np.int64)
-        _, knn = cKDTree(inst.tasks).query(inst.tasks, k=width + 1)
-        return cost, np.ascontiguousarray(knn[:, 1:], dtype=np.int64)
+        d, idx = cKDTree(inst.tasks).query(inst.tasks, k=min(n, 2 * width + 1))
+        d[idx == np.arange(n)[:, None]] = np.inf  # a task is not its own neighbour
+        return cost, _nearest(d, idx, width)
     if not inst.symmetric:
         raise HaloError("the polish needs symmetric costs (2-opt reverses paths)")
     depot = inst.robot_depot_nodes
@@ -319,10 +320,17 @@ def _costs(inst: Instance, width: int) -> tuple[tuple, np.ndarray]:
     cost = (np.zeros((0, 2)), matrix, inv, inv_speed, service)
     if width == 0:
         return cost, np.zeros((n, 0), np.int64)
-    near = matrix[:n, :n] + np.diag(np.full(n, np.inf))  # a task is not its own neighbour
-    knn = np.argpartition(near, width - 1, axis=1)[:, :width]
-    rank = np.argsort(np.take_along_axis(near, knn, axis=1), axis=1, kind="stable")
-    return cost, np.ascontiguousarray(np.take_along_axis(knn, rank, axis=1), dtype=np.int64)
+    near = matrix[:n, :n] + np.diag(np.full(n, np.inf))
+    idx = np.argpartition(near, min(n, 2 * width + 1) - 1, axis=1)[:, : 2 * width + 1]
+    return cost, _nearest(np.take_along_axis(near, idx, axis=1), idx, width)
+
+
+def _nearest(d: np.ndarray, idx: np.ndarray, width: int) -> np.ndarray:
+    """The ``width`` nearest of each row's candidates ``idx`` at costs ``d`` (both ``(N, C)``,
+    ``C`` about twice ``width``), ties broken by index, so that equal costs give equal lists
+    whether they came from coordinates or from a matrix."""
+    order = np.lexsort((idx, d), axis=-1)[:, :width]
+    return np.ascontiguousarray(np.take_along_axis(idx, order, axis=1), dtype=np.int64)
 
 
 def _relabel(solution: Solution, routes: list[np.ndarray], t_start: float) -> Solution:
