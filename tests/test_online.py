@@ -400,7 +400,10 @@ class _LoopWorld:
                 self.known_crashed[d] |= crashed[k]
                 self.crash_t[d] = self.t
                 self.note_news(d, self.t)
-            newer = claim_t[k] > self.claim_t[d]
+            # plan versions: (time made, robot id), the greater wins
+            newer = (claim_t[k] > self.claim_t[d]) | (
+                (claim_t[k] == self.claim_t[d]) & (claim_by[k] > self.claim_by[d])
+            )
             self.claim_by[d, newer] = claim_by[k, newer]
             self.claim_t[d, newer] = claim_t[k, newer]
             self.sent_plans[(int(s), int(d))] = plans[k]

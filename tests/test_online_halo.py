@@ -178,80 +178,83 @@ def test_robots_spot_crashed_robots_they_see():
     assert not world.known_crashed[:, alive].any()
 
 
-def test_radio_split_shares_the_groups_tasks_consistently():
+def _pair_view(robot: int, memory=None, plans=None, ids=range(6)) -> RobotView:
+    """Robots 0 and 1 of a two-robot fleet side by side, hearing each other, knowing alike."""
     roster = np.array([[0.1, 0.1], [0.9, 0.9]])
     tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75], [0.5, 0.45], [0.45, 0.6]])
     here = np.array([[0.5, 0.5], [0.53, 0.5]])
+    plans = plans or {0: np.zeros(0, np.int64), 1: np.zeros(0, np.int64)}
+    other = 1 - robot
+    ids = np.asarray(list(ids))
+    return _view(
+        robot=robot,
+        position=here[robot],
+        depot=roster[robot],
+        task_ids=ids,
+        task_positions=tasks[ids],
+        neighbour_ids=np.array([other]),
+        neighbour_positions=here[other][None],
+        neighbour_depots=roster[other][None],
+        neighbour_plans=(plans[other],),
+        neighbour_links=np.zeros((1, 1), bool),
+        roster=roster,
+        num_tasks=6,
+        plan=plans[robot],
+        memory=memory,
+    )
 
-    def view(robot: int) -> RobotView:
-        other = 1 - robot
-        return _view(
-            robot=robot,
-            position=here[robot],
-            depot=roster[robot],
-            task_ids=np.arange(6),
-            task_positions=tasks,
-            neighbour_ids=np.array([other]),
-            neighbour_positions=here[other][None],
-            neighbour_depots=roster[other][None],
-            neighbour_plans=(np.zeros(0, np.int64),),
-            neighbour_links=np.zeros((1, 1), bool),
-            roster=roster,
-            num_tasks=6,
-        )
 
-    shares = [set(HaloOnline().share(view(i)).tolist()) for i in (0, 1)]
-    # both run the network on the same group and tasks: the shares are disjoint and cover all
-    assert shares[0].isdisjoint(shares[1]) and shares[0] | shares[1] == set(range(6))
-    # without the radio split each keeps to its own part of the square
-    alone = [set(HaloOnline(radio_split=False).share(view(i)).tolist()) for i in (0, 1)]
+@pytest.mark.parametrize("prior", ["halo", "sweep"])
+def test_robots_that_know_alike_plan_alike(prior):
+    policy = HaloOnline(prior=prior)
+    plans = [set(policy.plan(_pair_view(i)).tolist()) for i in (0, 1)]
+    # both run the joint plan on the same knowledge: the routes are disjoint and cover all
+    assert plans[0].isdisjoint(plans[1]) and plans[0] | plans[1] == set(range(6))
+    # alone, each holds its part of the prior's split
+    alone = [set(policy.share(_pair_view(i)).tolist()) for i in (0, 1)]
     assert alone[0].isdisjoint(alone[1]) and alone[0] | alone[1] == set(range(6))
 
 
-def test_the_groups_split_is_remembered_until_its_pool_gains_a_task(monkeypatch):
-    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
-    tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75], [0.5, 0.45], [0.45, 0.6]])
-    memory: dict = {}
+def test_a_joint_plan_stands_until_its_pool_gains_a_task(monkeypatch):
+    from halo_vrp.online import halo
 
-    def view(position, ids) -> RobotView:
-        return _view(
-            position=np.asarray(position),
-            depot=roster[0],
-            task_ids=np.asarray(ids),
-            task_positions=tasks[ids],
-            neighbour_ids=np.array([1]),
-            neighbour_positions=np.array([[0.53, 0.5]]),
-            neighbour_depots=roster[1][None],
-            neighbour_plans=(np.zeros(0, np.int64),),
-            neighbour_links=np.zeros((1, 1), bool),
-            roster=roster,
-            num_tasks=6,
-            memory=memory,
-        )
-
-    policy = HaloOnline()
     calls = []
-    split = HaloOnline.network_split
-    monkeypatch.setattr(
-        HaloOnline, "network_split", lambda self, v: calls.append(1) or split(self, v)
-    )
-    first = set(policy.share(view([0.5, 0.5], [0, 1, 2, 3, 4, 5])).tolist())
-    assert len(calls) == 1 and "split" in memory and 0 < len(first) < 6
-    # the robots moved and task 2 was done: the same group keeps its split, no network call
-    moved = view([0.3, 0.3], [0, 1, 3, 4, 5])
-    assert set(moved.task_ids[policy.share(moved)].tolist()) == first - {2}
+    routes = halo.joint_routes
+    monkeypatch.setattr(halo, "joint_routes", lambda *a: calls.append(1) or routes(*a))
+    policy, memory = HaloOnline(on_the_way=0), [{}, {}]
+    first = [policy.plan(_pair_view(i, memory[i])) for i in (0, 1)]
+    assert len(calls) == 1  # the second robot's call meets the first's result
+    plans = {0: first[0], 1: first[1]}
+    # task 4 is done and both plans went out: the plans stand, no polish
+    again = [policy.plan(_pair_view(i, memory[i], plans, ids=[0, 1, 2, 3, 5])) for i in (0, 1)]
+    assert [a.tolist() for a in again] == [[x for x in f if x != 4] for f in first]
     assert len(calls) == 1
-    # a task new to the pool (here: one the remembered split has not seen) asks the network
-    memory["split"] = (memory["split"][0], memory["split"][1][1:], memory["split"][2][1:])
-    policy.share(moved)
+    # robot 1 never planned this pool before: the pair shares it out again
+    policy.plan(_pair_view(1, {}, plans, ids=[0, 1, 2, 3, 5]))
     assert len(calls) == 2
-    # so does another group, and a robot without memory at every call
-    policy.share(replace(moved, memory=None))
-    policy.share(replace(moved, memory=None))
-    assert len(calls) == 4
-    other = replace(moved, neighbour_ids=np.array([2]))
-    policy.share(replace(other, roster=np.concatenate([roster, [[0.5, 0.9]]])))
-    assert len(calls) == 5
+
+
+def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_plan():
+    from halo_vrp.online.world import World
+
+    cfg = SimConfig(8, 60, comm_radius=0.3, seed=4)
+    world = World(cfg, HaloOnline(prior="sweep"), beacon=True)
+    compared = 0
+    for _ in range(200):
+        world.begin_step()
+        for i in range(cfg.num_robots):
+            for j in world.heard[i]:
+                a, b = world.memory[i].get("joint"), world.memory[j].get("joint")
+                same = all(
+                    np.array_equal(x[i], x[j])
+                    for x in (world.known, world.known_done, world.claim_by, world.claim_t)
+                )
+                if a is not None and b is not None and np.array_equal(a[0], b[0]) and same:
+                    compared += 1
+                    assert a[1] == b[1], (world.t, i, j)
+        if world.end_step() is not None:
+            break
+    assert compared > 0
 
 
 def test_a_handed_over_task_stays_with_its_new_holder():
@@ -278,15 +281,15 @@ def test_others_tasks_on_the_way_are_taken():
         roster=roster,
         num_tasks=3,
     )
-    assert HaloOnline(radio_split=False).plan(view).tolist() == [8, 7]
-    assert HaloOnline(radio_split=False, on_the_way=0).plan(view).tolist() == [7]
+    assert HaloOnline().plan(view).tolist() == [8, 7]
+    assert HaloOnline(on_the_way=0).plan(view).tolist() == [7]
 
 
 def test_plans_are_claims_passed_on_by_messages():
     from halo_vrp.online.world import World
 
     cfg = SimConfig(2, 20, comm_radius=1.5, seed=2)
-    world = World(cfg, HaloOnline(radio_split=False, on_the_way=0), beacon=True)
+    world = World(cfg, HaloOnline(on_the_way=0), beacon=True)
     world.begin_step()
     plans = [list(p) for p in world.plans]
     assert world.end_step() is None
@@ -294,38 +297,6 @@ def test_plans_are_claims_passed_on_by_messages():
     for i, j in ((0, 1), (1, 0)):
         assert plans[j] and (world.claim_by[i, plans[j]] == j).all()
         assert (world.claim_by[j, plans[j]] == j).all()
-
-
-def test_guarded_split_never_lengthens_the_groups_longest_route():
-    from halo_vrp.routing import route_allocation
-
-    rng = np.random.default_rng(3)
-    policy = HaloOnline()
-    for _ in range(5):
-        view = _view(
-            task_positions=rng.random((12, 2)),
-            neighbour_ids=np.array([3, 4]),
-            neighbour_positions=rng.random((2, 2)),
-            neighbour_depots=rng.random((2, 2)),
-            neighbour_plans=(np.zeros(0, np.int64),) * 2,
-            neighbour_links=np.zeros((2, 2), bool),
-        )
-        owner = rng.choice([0, 3, 4, 6], size=12)  # robot 6 is outside the group
-        split = policy.guarded_split(view, owner)
-        net = policy.network_split(view)
-        group = np.array([0, 3, 4])
-        kept = np.where(np.isin(owner, group), np.searchsorted(group, owner), net)
-        starts = np.concatenate([view.position[None], view.neighbour_positions])[None]
-        ends = np.concatenate([view.depot[None], view.neighbour_depots])[None]
-        longest = {
-            name: route_allocation(policy.router, view.task_positions[None], a[None], starts, ends)[
-                0
-            ].max()
-            for name, a in (("split", split), ("net", net), ("kept", kept))
-        }
-        # the guard returns one of the two, the one with the shorter longest route
-        assert np.array_equal(split, net) or np.array_equal(split, kept)
-        assert longest["split"] <= min(longest["net"], longest["kept"]) + 1e-9
 
 
 class _NoRally(HaloOnline):

@@ -3,10 +3,15 @@
 ``elkai`` 2.0.1 ships LKH-3.0.8; its private ``_elkai.solve_problem(params, problem)`` takes
 LKH-3's own parameter and problem text, which is the only way to reach LKH-3's mTSP mode from
 Python without a separate binary. It is private, hence the exact pin in ``pyproject.toml`` and
-the validation of every returned route.
+the validation of every returned route. It also leaves LKH's global state set for the mTSP, and a
+later ``elkai.DistanceMatrix`` solve in the same process crashed it (a segmentation fault), so
+every solve runs in a fresh child process.
 """
 
 from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -53,7 +58,10 @@ def solve_lkh(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> 
         f"PROBLEM_FILE = :stdin:\nSALESMEN = {m}\nMTSP_OBJECTIVE = MINMAX\nRUNS = 1\n"
         f"TIME_LIMIT = {time_limit_s}\nSEED = {seed + 1}\nTRACE_LEVEL = 0\n"
     )
-    tour = np.asarray(_elkai.solve_problem(params, problem), dtype=np.int64) - 1
+    spawn = multiprocessing.get_context("spawn")  # a clean LKH, whatever this process ran
+    with ProcessPoolExecutor(1, mp_context=spawn) as child:
+        raw = child.submit(_elkai.solve_problem, params, problem).result()
+    tour = np.asarray(raw, dtype=np.int64) - 1
     # ids 0 and >= n + 1 are the depot and its copies, i.e. route breaks; rotate to one first.
     breaks = (tour == 0) | (tour > n)
     tour = np.roll(tour, -int(np.argmax(breaks)))

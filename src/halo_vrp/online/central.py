@@ -26,8 +26,9 @@ from typing import ClassVar
 import numpy as np
 
 from halo_vrp.baselines.ortools_minmax import ortools_routes
+from halo_vrp.baselines.polish import complete_routes
 from halo_vrp.errors import HaloError
-from halo_vrp.instance import Instance, route_length
+from halo_vrp.instance import Instance
 from halo_vrp.online.contract import Policy, RobotView
 
 
@@ -173,7 +174,7 @@ class OrtoolsRH(Policy):
         initial = None
         if plans is not None:
             initial = [[local[int(t)] for t in plans[int(r)] if int(t) in local] for r in robots]
-            initial = _complete(inst, initial, keep=set(locks))
+            initial = complete_routes(inst, initial, keep=set(locks))
         self.solves += 1
         routes = ortools_routes(
             inst, self.time_limit_s, self.solution_limit, self.span_coefficient, locks, False,
@@ -217,50 +218,13 @@ def _unlocked(
     return free, rest, sub
 
 
-def _complete(inst: Instance, routes: list[list[int]], keep=()) -> list[np.ndarray]:
-    """``routes`` without repeated tasks, every missing task inserted where the longest route
-    grows least (ties: the least added length); routes in ``keep`` are left as they are."""
-    seen: set[int] = {t for i in keep for t in routes[i]}
-    routes = [
-        list(r) if i in keep else [t for t in r if not (t in seen or seen.add(t))]
-        for i, r in enumerate(routes)
-    ]
-    starts, ends, tasks = inst.robot_starts, inst.robot_depots, inst.tasks
-    lengths = np.array(
-        [route_length(starts[i], ends[i], tasks[r]) for i, r in enumerate(routes)], float
-    )
-    lengths[[len(r) == 0 for r in routes]] = 0.0
-    for t in range(inst.num_tasks):
-        if t in seen:
-            continue
-        best = None
-        for i, r in enumerate(routes):
-            if i in keep:
-                continue
-            path = np.concatenate([starts[i][None], tasks[r], ends[i][None]])
-            a, b = path[:-1], path[1:]
-            add = np.hypot(*(a - tasks[t]).T) + np.hypot(*(b - tasks[t]).T) - np.hypot(*(b - a).T)
-            if not r:  # an idle robot's way home is not yet in its length
-                add = add + np.hypot(*(ends[i] - starts[i]))
-            k = int(np.argmin(add))
-            new = lengths[i] + add[k]
-            peak = max(new, max((lengths[j] for j in range(len(routes)) if j != i), default=0.0))
-            if best is None or (peak, add[k]) < best[0]:
-                best = ((peak, add[k]), i, k)
-        _, i, k = best
-        routes[i].insert(k, t)
-        lengths[i] += best[0][1]
-        seen.add(t)
-    return [np.asarray(r, np.int64) for r in routes]
-
-
 @dataclass
 class PolishRH(OrtoolsRH):
     """Central receding horizon with this project's min-max polish in place of OR-Tools.
 
     The same central world, cache and prediction of the robots the simulator will not replan
     as :class:`OrtoolsRH`; each solve starts from the robots' current plans, inserts the tasks
-    no one plans where they lengthen the longest route least (:func:`_complete`), and runs
+    no one plans where they lengthen the longest route least (``complete_routes``), and runs
     :func:`halo_vrp.baselines.polish.polish` for a fixed number of iterations (a count, not a
     clock: runs repeat bit for bit on any machine). The robots the simulator will not replan
     keep their routes and stay out of the polish. It scales where OR-Tools' span-cost model
@@ -294,7 +258,7 @@ class PolishRH(OrtoolsRH):
         initial = [[local[int(t)] for t in plans[int(r)] if int(t) in local] for r in robots]
         for r, route in fixed.items():
             initial[slot[r]] = [local[int(t)] for t in route]
-        routes = _complete(inst, initial, keep=keep)
+        routes = complete_routes(inst, initial, keep=keep)
         free, rest, sub = _unlocked(inst, {i: routes[i] for i in keep}, "polish-rh")
         if len(free) > 1 and sub is not None:
             # the free robots over the tasks left to them, in local numbering

@@ -41,10 +41,12 @@ class RobotView:
     neighbour_links
         Shape ``(m, m)``, bool: which neighbours are within radio range of each other (by their
         positions, which the ego robot knows).
+    silent_ids
+        Shape ``(s,)``, int64: robots seen within the observation radius but not heard,
+        ascending; filled only for a policy whose ``Policy.uses_silent`` is true, else empty.
     silent_positions, silent_depots
-        Shape ``(s, 2)``: robots seen within the observation radius but not heard; filled only
-        for a policy whose :attr:`Policy.uses_silent` is true, else empty. A robot's depot is
-        its published home: the fleet's roster is known before the mission.
+        Shape ``(s, 2)``: where those robots are, and their depots. A robot's depot is its
+        published home: the fleet's roster is known before the mission.
     obs_radius, comm_radius
         ``r`` and ``tau`` of the mission.
     roster
@@ -57,6 +59,10 @@ class RobotView:
         Shape ``(k,)``, int64: for each task, the robot whose plan last held it as far as the
         ego robot knows (its own plans, and others' plans heard directly or passed on), ``-1``
         for none.
+        Plans are versions ordered by (time made, robot id): of two claims on a task the
+        greater version wins, so robots that heard the same claims agree on every holder.
+    plan
+        The ego robot's current plan: what is left of the route it last chose, task ids.
     memory
         The ego robot's on-board memory: a dict that persists between its replans (the world
         keeps one per robot), where a policy may keep what it decided before; ``None``: none.
@@ -74,6 +80,7 @@ class RobotView:
     neighbour_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     neighbour_plans: tuple[np.ndarray, ...] = ()
     neighbour_links: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    silent_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     silent_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     silent_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     obs_radius: float = math.inf
@@ -82,6 +89,7 @@ class RobotView:
     num_tasks: int = 0
     crashed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     claims: np.ndarray | None = None
+    plan: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     memory: dict | None = None
 
 
@@ -131,12 +139,16 @@ class Policy:
     central
         A central planner, not a decentralised one: every robot's view holds every active
         task and every other alive robot as a neighbour, with its current plan.
+    replans_own_completions
+        A robot replans after a task it did itself, like every robot that learns of it does;
+        ``False``: it keeps the rest of its plan, and only others' news makes it replan.
     """
 
     name: ClassVar[str] = "policy"
     uses_neighbours: ClassVar[bool] = False
     uses_silent: ClassVar[bool] = False
     central: ClassVar[bool] = False
+    replans_own_completions: ClassVar[bool] = False
 
     @property
     def stateless(self) -> bool:

@@ -1,26 +1,27 @@
 """HALO online: each robot allocates what it knows on board, with no central planner.
 
 ``halo``: before the mission every robot computes the same roster prior
-(:mod:`halo_vrp.online.prior`), a split of the square among the whole fleet from the published
+(``halo_vrp.online.prior``), a split of the square among the whole fleet from the published
 depots. A task's *holder* is the robot whose plan last held it, as far as the ego robot knows
-(plans travel in messages and are passed on, :attr:`RobotView.claims`), else its owner in the
-prior: a handover sticks after the robots part. Alone, a robot routes the tasks it holds
-(position -> share -> depot), plus others' tasks that lie on its way (cheapest insertion under
-``on_the_way``). When it hears radio neighbours, its local subgraph is itself, those neighbours
-and the tasks any of them holds; the ``online`` network splits it and the split is kept where it
-shortens the group's longest known route (:meth:`HaloOnline.guarded_split`), else each keeps
-what it holds. The robot remembers that split while it hears the same neighbours and their pool
-gains no task, so the network runs when the group or its work changes, not at every replan.
+(plans are versions ordered by time and robot id; they travel in messages and are passed on,
+``RobotView.claims``), else its owner in the prior: a handover sticks after the robots part.
 
-A robot explores only its own part and waits at its depot with nothing to do (without the
-beacon, at the centre of the square, where waiting robots meet and pool what they saw). It
-takes another robot's task only when its own share is empty and that holder is overdue
-(``patience`` times the owner's expected route length has passed) or believed crashed, or,
-with nothing else it may take, when the task is within ``idle_reach`` mean task spacings of
-it; it explores the others' parts only after ``patience`` times the longest expected route (a
-crashed robot's part at once). That is how the tasks of a crashed robot, or of an owner that
-never learns of them, get done. ``roster`` is the same with the sweep-built prior and no
-radio split, so the network's part stays visible.
+A robot that knows alike with others (its radio neighbours, who just told each other all they
+knew; or, where every robot sees the whole square, every robot it sees) plans jointly with them:
+the group's tasks are shared out by the central reference's polish, run by every member on the
+same inputs (``halo_vrp.online.joint``), and each member executes its own route. While the group
+stays together and nothing new joins its pool, the joint plan stands.
+
+Alone, a robot routes the tasks it holds (position -> share -> depot), plus others' tasks that
+lie on its way (cheapest insertion under ``on_the_way``). It explores only its own part and
+waits at its depot with nothing to do (without the beacon, at the centre of the square, where
+waiting robots meet and pool what they saw). It takes another robot's task only when its own
+share is empty and that holder is overdue (``patience`` times the owner's expected route length
+has passed) or believed crashed, or, with nothing else it may take, when the task is within
+``idle_reach`` mean task spacings of it; it explores the others' parts only after ``patience``
+times the longest expected route (a crashed robot's part at once). That is how the tasks of a
+crashed robot, or of an owner that never learns of them, get done. ``roster`` is the same with
+the sweep-built prior, so the network's part stays visible.
 
 ``halo-local``: the ego robot builds its local subgraph from itself and the radio neighbours it
 hears, runs the ``online`` weights and routes its own share. A robot seen within ``r`` but not
@@ -29,16 +30,13 @@ get lost or doubled); instead the ego robot leaves a task to a silent robot that
 it and sees it, a symmetric rule both reach without a message. With no robot node but the ego
 one the allocation is "all mine" (own-route), and a robot whose share is empty takes every
 known outstanding task, so no task stalls.
-
-Measured at (10 robots, 100 tasks, tau 0.05, r 0.3) on tuning seeds: helping overdue owners
-while still busy, or patrolling one's own part instead of waiting, made the makespan worse;
-the guard, sticky handovers and tasks on the way each lowered it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numba as nb
 import numpy as np
@@ -46,9 +44,10 @@ import numpy as np
 from halo_vrp import traced
 from halo_vrp.errors import HaloError
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
+from halo_vrp.online.joint import joint_routes, sees_square
 from halo_vrp.online.network import group_split
 from halo_vrp.online.prior import roster_prior
-from halo_vrp.routing import NumbaRouter, Router, route_allocation
+from halo_vrp.routing import NumbaRouter, Router
 
 
 def _restrict(view: RobotView, rows: np.ndarray) -> RobotView:
@@ -102,17 +101,15 @@ class HaloOnline(Policy):
     Parameters
     ----------
     prior
-        Construction of the roster prior (``"halo"``: the policy ``halo``; ``"sweep"``: the
-        policy ``roster``), or ``None`` for the local-subgraph network (``halo-local``).
+        Construction of the roster prior (``"halo"``: the shipped network, the policy
+        ``halo``; ``"sweep"``: the policy ``roster``; a model file: that network), or ``None``
+        for the local-subgraph network (``halo-local``).
     weights
-        The network splitting a radio group's tasks: shipped weights by name (``"online"``,
-        ``"default"``, ``"paper"``) or a checkpoint path.
+        ``halo-local``'s network: shipped weights by name (``"online"``, ``"default"``,
+        ``"paper"``) or a checkpoint path.
     patience
         With a prior: an owner is overdue after ``patience`` times its expected route length,
         and a robot explores beyond its own part after ``patience`` times the longest one.
-    radio_split
-        With a prior: the network splits the radio group's tasks (``halo``); ``False``: the
-        prior alone decides (``roster``).
     on_the_way
         With a prior: the robot also takes tasks held by others whose cheapest insertion into
         its route costs less than this many mean task spacings ``1 / sqrt(N)`` (they lie on
@@ -121,51 +118,63 @@ class HaloOnline(Policy):
         With a prior: a robot with nothing it may take (its own share empty, no holder overdue)
         takes the known tasks closer to it than this many mean task spacings ``1 / sqrt(N)``;
         0 turns it off.
+    joint_per_task, joint_max
+        With a prior: polish iterations of a joint plan, ``joint_per_task`` per task of the
+        group's pool, at least 20 and at most ``joint_max`` (at (10, 100) with ``tau`` 0.5, 4
+        per task kept the completion time of 200 iterations at half the polish time).
     router
-        Routes the ego robot's share; the numba router without kicks by default (replans are
-        frequent and small).
+        Routes the ego robot's share when it plans alone; the numba router without kicks by
+        default (replans are frequent and small).
     """
 
     prior: str | None = "halo"
     weights: str = "online"
     patience: float = 1.3
-    radio_split: bool = True
     on_the_way: float = 0.5
     idle_reach: float = 1.0
+    joint_per_task: float = 4.0
+    joint_max: int = 200
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
+    _joint_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.prior is not None and self.prior not in PRIORS:
-            raise HaloError(f"unknown roster prior {self.prior!r}; choose from {', '.join(PRIORS)}")
+        if self.prior is not None and self.prior not in PRIORS and not Path(self.prior).is_file():
+            known = ", ".join(PRIORS)
+            raise HaloError(f"unknown roster prior {self.prior!r}; choose {known} or a model file")
         if not self.patience > 0:
             raise HaloError(f"patience must be positive, got {self.patience}")
+        if self.joint_per_task < 0 or self.joint_max < 0:
+            raise HaloError("joint polish iterations must be non-negative")
 
     @property
     def name(self) -> str:
         if self.prior is None:
             return "halo-local"
-        if (self.prior, self.radio_split) == ("halo", True):
-            return "halo"
-        if (self.prior, self.radio_split) == ("sweep", False):
-            return "roster"
-        return f"halo(prior={self.prior}, radio_split={self.radio_split})"
+        return {"halo": "halo", "sweep": "roster"}.get(self.prior, f"halo(prior={self.prior})")
 
     @property
     def uses_neighbours(self) -> bool:
-        return self.prior is None or self.radio_split
+        return True
 
     @property
     def uses_silent(self) -> bool:
-        return self.prior is None
+        return True
+
+    @property
+    def replans_own_completions(self) -> bool:
+        # a joint plan is only joint if every member replans at the same news, its own included
+        return self.prior is not None
 
     @property
     def stateless(self) -> bool:
-        # the caches (weights, priors) are keyed by their inputs; another router may keep state
+        # the caches (weights, priors, joint plans) are keyed by their inputs; another router
+        # may keep state
         return type(self.router) is NumbaRouter
 
     def warm_up(self) -> None:
-        """Load and trace the weights and compile the router before any replan is timed."""
-        if self.uses_neighbours:
+        """Load and trace the weights and compile the router and the polish before any replan
+        is timed."""
+        if self.prior is None:
             traced.warm_up(self.weights)
         view = RobotView(
             time=0.0,
@@ -198,55 +207,6 @@ class HaloOnline(Policy):
         ends = np.concatenate([view.depot[None], view.neighbour_depots])
         return group_split(self.weights, starts, ends, view.task_positions)
 
-    def guarded_split(self, view: RobotView, holder: np.ndarray) -> np.ndarray:
-        """The network's split of the radio group's tasks if it shortens the group's longest
-        known route, else each task to its holder; shape ``(k,)`` as :meth:`network_split`.
-
-        ``holder``: shape ``(k,)``, each task's holder (see :meth:`share`). Tasks held outside
-        the group keep the network's choice in both. Every member computes the same from the
-        same knowledge, so the choice needs no extra message.
-        """
-        net = self.network_split(view)
-        group = np.concatenate([[view.robot], view.neighbour_ids])
-        member = group[None] == holder[:, None]  # (k, g)
-        kept = np.where(member.any(1), member.argmax(1), net)
-        starts = np.concatenate([view.position[None], view.neighbour_positions])
-        ends = np.concatenate([view.depot[None], view.neighbour_depots])
-        lengths, _ = route_allocation(
-            self.router,
-            np.broadcast_to(view.task_positions, (2, *view.task_positions.shape)),
-            np.stack([net, kept]),
-            np.broadcast_to(starts, (2, *starts.shape)),
-            np.broadcast_to(ends, (2, *ends.shape)),
-        )
-        return net if lengths[0].max() < lengths[1].max() - 1e-9 else kept
-
-    def _group_split(
-        self, view: RobotView, group: np.ndarray, pool: np.ndarray, holder: np.ndarray
-    ) -> np.ndarray:
-        """The robot each task of ``pool`` (indices into the view's tasks) goes to in the radio
-        group ``group`` (robot ids, the ego robot first), shape ``(p,)``.
-
-        The split is decided when the group or its pool changes and remembered (``view.memory``)
-        while the same group stays together and its pool only loses tasks (done ones): the robots
-        have moved since, but the split they agreed on stands, as a handover sticks. Measured at
-        (100 robots, 1000 tasks), about half the network calls of a run came with the group and pool
-        of the robot's previous one.
-        """
-        ids = view.task_ids[pool]
-        memory = view.memory
-        if memory is not None:
-            past = memory.get("split")
-            if past is not None and np.array_equal(past[0], group):
-                at = np.searchsorted(past[1], ids).clip(max=len(past[1]) - 1)
-                if (past[1][at] == ids).all():
-                    return past[2][at]
-        local = _restrict(view, pool)
-        to = group[self.guarded_split(local, holder)]
-        if memory is not None:
-            memory["split"] = (group, ids, to)  # ids ascending: view.task_ids are
-        return to
-
     def standing_orders(
         self, roster: np.ndarray, centres: np.ndarray, num_tasks: int
     ) -> StandingOrders | None:
@@ -260,31 +220,28 @@ class HaloOnline(Policy):
         rally = np.array([0.5, 0.5])
         return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due), rally)
 
+    def holders(self, view: RobotView) -> np.ndarray:
+        """Each known task's holder, shape ``(k,)``: its claim, else its owner in the prior."""
+        holder = roster_prior(view.roster, view.num_tasks, self.prior).owners(view.task_positions)
+        if view.claims is None:
+            return holder
+        return np.where(view.claims >= 0, view.claims, holder)
+
     def share(self, view: RobotView) -> np.ndarray:
-        """Indices into ``view.task_ids`` the ego robot takes, shape ``(j,)``, ascending."""
+        """Indices into ``view.task_ids`` the ego robot takes alone, shape ``(j,)``, ascending.
+
+        With a prior: the tasks it holds, else those whose holder is overdue or crashed.
+        ``halo-local``: the network's share of its local subgraph, less what a nearer silent
+        robot sees.
+        """
         if self.prior is not None:
             prior = roster_prior(view.roster, view.num_tasks, self.prior)
-            # a task's holder: the robot whose plan last held it (a handover sticks), else its
-            # owner in the prior
-            holder = prior.owners(view.task_positions)
-            if view.claims is not None:
-                holder = np.where(view.claims >= 0, view.claims, holder)
+            holder = self.holders(view)
             own = holder == view.robot
+            if own.any():
+                return np.flatnonzero(own)
             crashed = _member(holder, view.crashed, len(view.roster))
-            free = (self.patience * prior.lengths[holder] <= view.time) | crashed
-            if self.radio_split and len(view.neighbour_ids):
-                # the local subgraph: the ego robot, the neighbours it hears, and the tasks any of
-                # them holds (or a crashed robot held); the network splits it. Overdue outsiders'
-                # tasks stay out: late in a mission every owner is overdue, and pooling them all
-                # pulls the group across the square.
-                group = np.concatenate([[view.robot], view.neighbour_ids])
-                in_group = _member(holder, group, len(view.roster))
-                pool = np.flatnonzero(in_group | crashed)
-                mine = pool[:0]
-                if len(pool):
-                    mine = pool[self._group_split(view, group, pool, holder[pool]) == view.robot]
-                return mine if len(mine) else np.flatnonzero(free & ~in_group)
-            return np.flatnonzero(own) if own.any() else np.flatnonzero(free)
+            return np.flatnonzero((self.patience * prior.lengths[holder] <= view.time) | crashed)
         mine = self.network_share(view)
         if len(view.silent_positions) == 0 or len(mine) == 0:
             return mine
@@ -293,6 +250,75 @@ class HaloOnline(Policy):
         other = np.hypot(*(pts[:, None] - view.silent_positions[None]).transpose(2, 0, 1))
         defer = ((other < own[:, None]) & (other < view.obs_radius)).any(axis=1)
         return mine[~defer]
+
+    def consensus_group(self, view: RobotView) -> tuple[np.ndarray, np.ndarray]:
+        """The robots that know alike with the ego robot, itself included (ids ascending, no
+        robot believed crashed), and their positions, shapes ``(g,)`` and ``(g, 2)``: the radio
+        neighbours it heard, and, if it sees the whole square, every robot it sees that does
+        too."""
+        ids = [view.robot, *view.neighbour_ids.tolist()]
+        pos = [view.position, *view.neighbour_positions]
+        if sees_square(view.position, view.obs_radius):
+            for j, p in zip(view.silent_ids.tolist(), view.silent_positions, strict=True):
+                if sees_square(p, view.obs_radius):
+                    ids.append(j)
+                    pos.append(p)
+        ids = np.asarray(ids, dtype=np.int64)
+        keep = ~_member(ids, view.crashed, len(view.roster)) if len(view.roster) else ids >= 0
+        order = np.argsort(ids[keep], kind="stable")
+        return ids[keep][order], np.asarray(pos, dtype=np.float64).reshape(-1, 2)[keep][order]
+
+    def joint_plan(
+        self, view: RobotView, group: np.ndarray, positions: np.ndarray
+    ) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The consensus group's pool (indices into the view's tasks: those its members hold or
+        a crashed robot held, ascending) and its joint routes (``g`` arrays of indices into the
+        view's tasks, in visiting order), computed as every member computes them.
+
+        A member's route starts from its current plan (a heard one's as it sent it, the ego
+        robot's own; one only seen from the joint plan the group made at the ego robot's last
+        replan). If the group planned together at that replan and every pool task is in some
+        member's plan, the plans stand (minus what is done); else ``joint_routes`` shares the
+        pool out again.
+        """
+        m = len(view.roster)
+        holder = self.holders(view)
+        pool = np.flatnonzero(_member(holder, group, m) | _member(holder, view.crashed, m))
+        ids = view.task_ids[pool]
+        memory = view.memory if view.memory is not None else {}
+        last = memory.get("joint")
+        if last is not None and not np.array_equal(last[0], group):
+            last = None
+        sent = dict(zip(view.neighbour_ids.tolist(), view.neighbour_plans, strict=True))
+        sent[view.robot] = view.plan
+        seqs = []
+        for s, j in enumerate(group.tolist()):
+            if j in sent and (j != view.robot or len(view.plan) or last is None):
+                seqs.append(tuple(np.asarray(sent[j]).tolist()))
+            else:
+                seqs.append(last[1][s] if last is not None else ())
+        row = {int(x): k for k, x in enumerate(ids.tolist())}
+        planned = {x for seq in seqs for x in seq}
+        if last is not None and planned.issuperset(row):
+            # nothing new to share out: every task of the pool is in some member's plan
+            routes = [np.array([row[x] for x in seq if x in row], np.int64) for seq in seqs]
+            return pool, [pool[r] for r in routes]
+        key = (view.time, group.tobytes(), positions.tobytes(), ids.tobytes(), tuple(seqs))
+        cache = self._joint_cache
+        if cache.get("time") != view.time:  # every member of a group plans in the same step
+            cache.clear()
+            cache["time"] = view.time
+        routes = cache.get(key)
+        if routes is None:
+            placed: set[int] = set()
+            initial = [[row[x] for x in seq if x in row and not (x in placed or placed.add(x))]
+                       for seq in seqs]  # fmt: skip
+            iterations = int(min(self.joint_max, max(20, self.joint_per_task * len(pool))))
+            routes = joint_routes(
+                view.task_positions[pool], positions, view.roster[group], initial, iterations
+            )
+            cache[key] = routes
+        return pool, [pool[r] for r in routes]
 
     def _route(self, view: RobotView, mine: np.ndarray) -> np.ndarray:
         """``mine`` (indices into the view's tasks) in the router's visiting order."""
@@ -305,6 +331,22 @@ class HaloOnline(Policy):
         return mine[order[0, : len(mine)]]
 
     def plan(self, view: RobotView) -> np.ndarray:
+        if self.prior is not None:
+            group, positions = self.consensus_group(view)
+            if len(group) > 1:
+                pool, routes = self.joint_plan(view, group, positions)
+                if view.memory is not None:
+                    plans = [tuple(view.task_ids[r].tolist()) for r in routes]
+                    view.memory["joint"] = (group, plans)
+                mine = routes[int(np.searchsorted(group, view.robot))]
+                if len(mine):
+                    return view.task_ids[mine]
+                # nothing for me in the group: what is free outside it
+                rest = np.setdiff1d(self.share(view), pool)
+                rest = rest[self.holders(view)[rest] != view.robot]
+                return view.task_ids[self._route(view, rest)] if len(rest) else rest
+            if view.memory is not None:
+                view.memory.pop("joint", None)  # a joint plan stands only while planned jointly
         mine = self.share(view)
         if len(mine) == 0 and self.prior is None:  # idle: help with everything it knows
             mine = np.arange(len(view.task_ids))

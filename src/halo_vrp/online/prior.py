@@ -86,8 +86,9 @@ def roster_prior(
     """The roster prior of a fleet at ``depots`` (shape ``(M, 2)``) for ``num_tasks`` tasks.
 
     ``method``: the offline construction (``"halo"``: the shipped default network, greedy and
-    without load rounds, as the online results were measured, up to
-    :data:`NETWORK_MAX_PAIRS` robot x virtual-task pairs, the sweep beyond; ``"sweep"``);
+    without load rounds, as the online results were measured, up to ``NETWORK_MAX_PAIRS``
+    robot x virtual-task pairs, the sweep beyond; a model file: that network, the same way;
+    ``"sweep"``);
     ``iterations``: min-max polish iterations after it (a count, not a time, so every robot
     gets the same bits). Cached: in the simulator every robot computes the same.
     """
@@ -112,11 +113,12 @@ def _prior(
     ticks = (np.arange(side) + 0.5) / side
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
     instance = Instance(grid, depots, m)
-    if method == "halo" and m * len(grid) <= NETWORK_MAX_PAIRS:
+    if method != "sweep" and m * len(grid) <= NETWORK_MAX_PAIRS:
         from halo_vrp.model import halo_model
         from halo_vrp.policy import allocate
 
-        solution = allocate(halo_model("default"), instance, turns=1, load_rounds=0)
+        weights = "default" if method == "halo" else method
+        solution = allocate(halo_model(weights), instance, turns=1, load_rounds=0)
     else:
         solution = METHODS["sweep"](instance, SolveOptions())
     if iterations > 0:

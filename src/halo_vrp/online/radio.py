@@ -68,11 +68,12 @@ def _exchange(
                 new = True
                 crash_t[d] = now
         news[d] += new
-        # the newest claim wins
+        # the greater plan version (time made, robot id) wins, whatever the order of delivery
         for j in range(n):
-            if s_claim_t[k, j] > claim_t[d, j]:
+            tk, td = s_claim_t[k, j], claim_t[d, j]
+            if tk > td or (tk == td and s_claim_by[k, j] > claim_by[d, j]):
                 claim_by[d, j] = s_claim_by[k, j]
-                claim_t[d, j] = s_claim_t[k, j]
+                claim_t[d, j] = tk
     return news, taken
 
 

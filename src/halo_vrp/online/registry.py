@@ -78,12 +78,14 @@ def _polish_rh() -> Policy:
 # in the bench's column order
 ENTRIES = (
     PolicyEntry(
-        "halo", "the roster prior, the network splitting each radio group's tasks", _halo()
+        "halo",
+        "the network's roster prior, joint plans among robots that know alike",
+        _halo(),
     ),
     PolicyEntry(
         "roster",
         "the classical twin of halo: the sweep-built prior, no network",
-        _halo(prior="sweep", radio_split=False),
+        _halo(prior="sweep"),
     ),
     PolicyEntry(
         "halo-local",

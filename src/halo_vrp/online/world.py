@@ -191,11 +191,12 @@ class World(Sensing, Radio, Motion, MissionEnd):
         )
         np.fill_diagonal(links, False)
         silent_pos = silent_dep = np.zeros((0, 2))
+        quiet = np.zeros(0, dtype=np.int64)
         if self.policy.uses_silent:
             # every robot in sight that was not heard, crashed ones included: a crashed robot
             # looks like a silent one (the ego robot cannot tell them apart)
             seen = self._fleet_tree().query_ball_point(self.pos[i], self.config.obs_radius)
-            quiet = sorted(set(seen) - set(nb.tolist()) - {i})
+            quiet = np.array(sorted(set(seen) - set(nb.tolist()) - {i}), dtype=np.int64)
             silent_pos, silent_dep = self.pos[quiet], self.depots[quiet]
         return RobotView(
             time=self.t,
@@ -211,6 +212,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
                 _ids(self.plans[s] if central else self.sent_plans[(int(s), i)]) for s in nb
             ),
             neighbour_links=links,
+            silent_ids=quiet,
             silent_positions=silent_pos,
             silent_depots=silent_dep,
             obs_radius=self.config.obs_radius,
@@ -219,6 +221,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
             num_tasks=self.config.num_tasks,
             crashed=np.flatnonzero(self.known_crashed[i]),
             claims=self.claim_by[i, ids],
+            plan=_ids(self.plans[i]),
             memory=self.memory[i],
         )
 
