@@ -288,3 +288,20 @@ def test_speeds_change_the_answer_and_check_recomputes(tmp_path, capsys):
     assert "claimed" in _error_line(capsys)
     assert main(["solve", path, "--speeds", "1,2,3", "--output-dir", str(out)]) == 2
     assert "3 speeds for 2 robots" in _error_line(capsys)
+
+
+def test_help_texts_show_no_markup():
+    from halo_vrp.cli import build_parser
+
+    parser = build_parser()
+    texts = [parser.format_help()]
+    stack = [parser]
+    while stack:
+        for action in stack.pop()._actions:
+            for sub in getattr(action, "choices", None) or {}:
+                if hasattr(action.choices[sub], "format_help"):
+                    texts.append(action.choices[sub].format_help())
+                    stack.append(action.choices[sub])
+    assert len(texts) > 10
+    for text in texts:
+        assert "``" not in text and ":class:" not in text and ":func:" not in text, text

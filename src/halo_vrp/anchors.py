@@ -32,7 +32,7 @@ def robot_anchors(
     anchor by the same fraction of a sector (of the task mass, for ``mass``), the way a sweep
     tries several starting angles. Training always uses ``1/2``. With a graph of batch 1,
     ``shift`` (T,) gives the ``T`` turns of its anchors, shape ``(T, M)``. ``spacing``:
-    :func:`task_spacing` of ``g`` when the caller has it already.
+    ``task_spacing`` of ``g`` when the caller has it already.
     """
     rmask, tmask = g.robot_mask, g.task_mask
     if shift is not None and shift.shape[0] != rmask.shape[0]:  # turns of one graph
@@ -72,7 +72,7 @@ def route_share(
 ) -> torch.Tensor:
     """Each task's estimated share of a route, shape ``(B, N)``, 0 for padding.
 
-    The sweep construction's estimate (:mod:`halo_vrp.baselines.sweep`): the mean distance to
+    The sweep construction's estimate (``halo_vrp.baselines.sweep``): the mean distance to
     the two nearest tasks (the cost of visiting it among its neighbours) plus ``2 M / N`` times
     its distance from ``centre`` (B, 1, 2) (its share of the trip out and back).
     """

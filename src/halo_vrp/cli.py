@@ -1,6 +1,6 @@
-"""The ``halo`` command line: solve, generate, train, simulate and bench.
+"""The halo command line: solve, check, map, generate, train, simulate and bench.
 
-Library code never prints; this module does. Every :class:`HaloError` becomes one line on
+Library code never prints; this module does. Every ``HaloError`` becomes one line on
 stderr and exit status 2.
 """
 

@@ -1,7 +1,7 @@
 """Reading instances (VRPLIB/TSPLIB text, ``.npz`` batches) and writing results.
 
 VRPLIB parsing is the ``vrplib`` package's; this module maps its dictionaries to
-:class:`~halo_vrp.instance.Instance` and turns every failure into one :class:`HaloError` line.
+``Instance`` and turns every failure into one ``HaloError`` line.
 """
 
 from __future__ import annotations

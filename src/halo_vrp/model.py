@@ -1,6 +1,6 @@
 """The HALO allocator network: a multi-channel heterogeneous GNN and one softmax over robots.
 
-Shapes use ``B`` graphs, ``M`` robots and ``N`` tasks (padded, see :mod:`halo_vrp.graph`),
+Shapes use ``B`` graphs, ``M`` robots and ``N`` tasks (padded, see ``halo_vrp.graph``),
 hidden size ``d`` and ``H`` attention heads.
 
 Forward pass (the seed paper's Methods section)::
@@ -17,16 +17,16 @@ Forward pass (the seed paper's Methods section)::
     u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
     log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
 
-Named configurations (:meth:`ModelConfig.named`): ``paper`` is the network as published;
+Named configurations (``ModelConfig.named``): ``paper`` is the network as published;
 ``default`` changes it where measurements (docs: design decisions) showed it falls short. With one
 depot the paper's robots are identical inputs and its policy is exactly uniform; the default
-gives each robot an anchor angle (:mod:`halo_vrp.anchors`, the symmetry breaker), per-instance
+gives each robot an anchor angle (``halo_vrp.anchors``, the symmetry breaker), per-instance
 relative features, dynamic multi-head attention, an attention robot-robot channel, two layers,
 a pairwise geometric compatibility term, and a learnable angular prior that starts the policy
 at "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
 learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
 drifting away from them. Decoding (anchor turns, greedy, samples, load-feedback rounds) is
-:mod:`halo_vrp.policy`'s.
+``halo_vrp.policy``'s.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ SHIPPED = ("default", "paper", "online")  # the weights in halo_vrp/weights/
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Architecture of :class:`HaloNet`.
+    """Architecture of ``HaloNet``.
 
     Parameters
     ----------
@@ -262,7 +262,7 @@ class HaloNet(nn.Module):
     ):
         """Input features and edge features: ``x_t`` (B, N, .), ``x_r`` (B, M, .), ...
 
-        ``anchor_shift`` (B,) and ``spacing`` (B, N): see :func:`robot_anchors`. With turns of
+        ``anchor_shift`` (B,) and ``spacing`` (B, N): see ``robot_anchors``. With turns of
         one graph (``anchor_shift`` (T,), batch 1) the task inputs keep batch 1 and the robot
         inputs get batch ``T``.
         """
@@ -356,7 +356,7 @@ def save_model(model: HaloNet, path: str | Path, training: dict | None = None) -
     """Write ``{format, version, config, state_dict, training}`` to ``path``.
 
     ``training``: the training configuration that made the weights (a plain dict, see
-    :class:`halo_vrp.train.TrainConfig`), kept so that a checkpoint says how to rebuild it.
+    ``halo_vrp.train.TrainConfig``), kept so that a checkpoint says how to rebuild it.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -380,7 +380,7 @@ def training_record(path: str | Path) -> dict:
 
 
 def model_from_checkpoint(data: dict, source: str = "checkpoint") -> HaloNet:
-    """Rebuild a :class:`HaloNet` from a loaded checkpoint dict, strictly."""
+    """Rebuild a ``HaloNet`` from a loaded checkpoint dict, strictly."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise HaloError(f"{source} is not a halo_vrp model checkpoint")
     if data.get("version") != FORMAT_VERSION:
@@ -399,7 +399,7 @@ def model_from_checkpoint(data: dict, source: str = "checkpoint") -> HaloNet:
 
 
 def load_model(path: str | Path) -> HaloNet:
-    """Load a model written by :func:`save_model` (or a training checkpoint's weights)."""
+    """Load a model written by ``save_model`` (or a training checkpoint's weights)."""
     path = Path(path)
     if not path.is_file():
         raise HaloError(f"no model checkpoint at {path}")
@@ -415,7 +415,7 @@ def load_model(path: str | Path) -> HaloNet:
 
 
 def load_default_model(name: str = "default") -> HaloNet:
-    """The shipped weights ``halo_vrp/weights/{name}.pt``: one of :data:`SHIPPED`."""
+    """The shipped weights ``halo_vrp/weights/{name}.pt``: one of ``SHIPPED``."""
     ref = resources.files("halo_vrp") / "weights" / f"{name}.pt"
     with resources.as_file(ref) as path:
         if name not in SHIPPED or not path.is_file():
@@ -425,7 +425,7 @@ def load_default_model(name: str = "default") -> HaloNet:
 
 @functools.lru_cache(maxsize=4)
 def halo_model(name_or_path: str) -> HaloNet:
-    """Shipped weights by name (:data:`SHIPPED`) or a model file, loaded once per process: a
+    """Shipped weights by name (``SHIPPED``) or a model file, loaded once per process: a
     solve's ``runtime_s`` excludes model loading."""
     if name_or_path in SHIPPED:
         return load_default_model(name_or_path)

@@ -1,17 +1,17 @@
-"""From the network's scores to a :class:`~halo_vrp.Solution`: the decoding steps.
+"""From the network's scores to a ``Solution``: the decoding steps.
 
-The network (:class:`~halo_vrp.model.HaloNet`) gives compatibility scores ``u`` (B, N, M).
+The network (``HaloNet``) gives compatibility scores ``u`` (B, N, M).
 Decoding turns them into an allocation and every robot's share is routed by
-:func:`~halo_vrp.routing.base.route_allocation` (the numba router unless another is given):
+``route_allocation`` (the numba router unless another is given):
 
 - **load feedback** (``load_rounds``, on by default): a one-shot network balances loads only
   through what message passing tells each robot, and greedy decoding of it left the longest
   route about 8 % above the mean at 5 robots. Each round takes the hard allocation, estimates
-  every robot's route with the convex hull of its tasks (:mod:`halo_vrp.load_rounds`) and
+  every robot's route with the convex hull of its tasks (``halo_vrp.load_rounds``) and
   prices the robots above the mean (``u_ji -= a_r x_ri``, gains ``a_r = 4 x 0.95^r``); the
   prices of the round with the shortest estimated longest route are kept. No router call.
 - **anchor turns** (``turns``, 4 by default, 1 above 20 robots): the network's scores under
-  ``T`` turns of its anchors (:func:`turn_shifts`), one forward pass for all of them, each turn
+  ``T`` turns of its anchors (``turn_shifts``), one forward pass for all of them, each turn
   with its own load rounds and its greedy allocation (each task to its most probable robot);
   ``turns=1`` is greedy decoding, the anchors as trained;
 - **samples** (``samples``, 0 by default): ``K`` more allocations drawn from each turn's ``P``.
@@ -108,7 +108,7 @@ def log_probs(
     """``log P`` (B, N, M) of a batch of instances, every robot seeing every task.
 
     ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units; ``anchor_shift``
-    (B,) turns the anchors (:func:`halo_vrp.anchors.robot_anchors`); ``load_rounds``: rounds of
+    (B,) turns the anchors (``halo_vrp.anchors.robot_anchors``); ``load_rounds``: rounds of
     load feedback (0: the network alone); ``forward``: a callable ``GraphBatch -> log P`` run
     instead of ``model`` (e.g. a traced copy of it), for ``load_rounds = 0`` only.
     """
@@ -154,8 +154,8 @@ def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = 
 
 
 def default_turns(num_robots: int) -> int:
-    """The decode's turns when none are given: :data:`TURNS`, or 1 above
-    :data:`TURNS_MAX_ROBOTS` robots."""
+    """The decode's turns when none are given: ``TURNS``, or 1 above
+    ``TURNS_MAX_ROBOTS`` robots."""
     return TURNS if num_robots <= TURNS_MAX_ROBOTS else 1
 
 
@@ -182,22 +182,22 @@ def allocate(
     Parameters
     ----------
     model
-        A trained :class:`HaloNet` (e.g. :func:`halo_vrp.model.load_default_model`).
+        A trained ``HaloNet`` (e.g. ``halo_vrp.model.load_default_model``).
     turns
-        Anchor turns (:func:`turn_shifts`), each decoded greedily after its own load rounds; 1:
-        the anchors as trained, one argmax routed once; ``None``: :func:`default_turns`. A
+        Anchor turns (``turn_shifts``), each decoded greedily after its own load rounds; 1:
+        the anchors as trained, one argmax routed once; ``None``: ``default_turns``. A
         network without anchors (symmetry ``none``) has one turn.
     samples
         Allocations sampled from each turn's ``P`` besides its argmax (0: none).
     seed
         Seeds the sampling; same seed, same solution.
     router
-        Single-robot router (default: :func:`default_router`).
+        Single-robot router (default: ``default_router``).
     load_rounds
         Rounds of load feedback before decoding (module docstring); 0: the network alone.
     scores
         A callable ``(starts, ends, tasks, shift) -> u`` run instead of ``model.scores`` on the
-        graph (the traced network, :func:`halo_vrp.traced.traced_scores`).
+        graph (the traced network, ``halo_vrp.traced.traced_scores``).
 
     Returns
     -------

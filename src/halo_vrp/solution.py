@@ -48,7 +48,7 @@ class Solution:
         return self.instance.lower_bound()
 
     def validate(self) -> None:
-        """Raise :class:`HaloError` unless every task is in exactly one route."""
+        """Raise ``HaloError`` unless every task is in exactly one route."""
         inst = self.instance
         if len(self.routes) != inst.num_robots:
             raise HaloError(f"{len(self.routes)} routes for {inst.num_robots} robots")

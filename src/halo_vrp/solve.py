@@ -25,7 +25,7 @@ class SolveOptions:
         Seeds every random choice; same seed, same solution.
     turns
         HALO: anchor turns decoded, the best routed allocation kept; ``None``: the decoder's
-        default (:func:`halo_vrp.policy.default_turns`: 4, or 1 above 20 robots), 1: greedy
+        default (``halo_vrp.policy.default_turns``: 4, or 1 above 20 robots), 1: greedy
         (one argmax routed once).
     samples
         HALO: allocations sampled from each turn's ``P`` besides its argmax (0: none).
@@ -33,11 +33,11 @@ class SolveOptions:
         HALO weights: a shipped name (``default``, ``paper``, ``online``) or a checkpoint path.
     load_rounds
         HALO: rounds of load feedback before decoding; ``None``: the decoder's default
-        (:data:`halo_vrp.policy.LOAD_ROUNDS`), 0: none.
+        (``halo_vrp.policy.LOAD_ROUNDS``), 0: none.
     threads
         numba and torch threads of the solve; ``None``: one below
-        :data:`halo_vrp.threads.SERIAL_BELOW_TASKS` tasks, else every core
-        (:func:`halo_vrp.threads.solve_threads`). The solution does not depend on it.
+        ``halo_vrp.threads.SERIAL_BELOW_TASKS`` tasks, else every core
+        (``halo_vrp.threads.solve_threads``). The solution does not depend on it.
     """
 
     time_limit_s: float = 10.0
@@ -130,7 +130,7 @@ def _warm_up(method: str, model: str, polish: bool, matrix: bool) -> None:
     Like model loading, this one-off cost (about a second from numba's cache)
     is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm. It runs on
     one thread and on every core: the router has a serial kernel and a parallel one
-    (:mod:`halo_vrp.threads`), each compiled or loaded on first use, for coordinates or for a
+    (``halo_vrp.threads``), each compiled or loaded on first use, for coordinates or for a
     cost ``matrix``.
     """
     if method in ("ortools", "lkh"):

@@ -11,7 +11,7 @@ with two threads). Larger solves route big batches, which the pools do speed up 
 1,000 tasks: 147 ms on one thread, 98 ms on two), so they keep them.
 
 Online, every replan is small and each robot routes one problem at a time, so a simulation
-runs on one thread throughout (:func:`halo_vrp.online.simulate`).
+runs on one thread throughout (``halo_vrp.online.simulate``).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ SERIAL_BELOW_TASKS = 200  # solves of fewer tasks run on one thread (module docs
 
 def solve_threads(num_tasks: int, threads: int | None = None) -> int:
     """Threads for a solve of ``num_tasks`` tasks: ``threads`` if given, else one below
-    :data:`SERIAL_BELOW_TASKS` tasks and every core numba may use above."""
+    ``SERIAL_BELOW_TASKS`` tasks and every core numba may use above."""
     if threads is not None:
         if threads < 1:
             raise HaloError(f"threads must be at least 1, got {threads}")

@@ -7,7 +7,7 @@ one core (a group split of 3 robots and 40 tasks online: 1.41 ms against 1.74 ms
 network traced). The trace records sizes as traced values, so it holds for any batch, robot
 and task count except where Python branches on the task count: the graph's ``kk`` edges per
 task (``min(knn, n - 1)``; one trace per value, about 0.3 s each) and, below
-:data:`TRACED_MIN_TASKS` tasks, the network's spacing estimate. Each trace is checked against
+``TRACED_MIN_TASKS`` tasks, the network's spacing estimate. Each trace is checked against
 the eager path on shapes unlike the traced one, and not used on any difference or if tracing
 fails (some custom checkpoint): results are bit-identical to the eager path.
 """
@@ -41,13 +41,13 @@ def _neighbours(name: str, n: int) -> int:
 def traced_log_probs(name: str, n: int):
     """``(starts, ends, tasks) -> log P`` for graphs of ``n`` tasks, or ``None`` (too few tasks,
     or untraceable): float32 tensors ``(B, M, 2)``, ``(B, M, 2)``, ``(B, n, 2)`` to
-    ``(B, n, M)``, what :func:`halo_vrp.policy.log_probs` gives without load rounds."""
+    ``(B, n, M)``, what ``halo_vrp.policy.log_probs`` gives without load rounds."""
     return _traced(name, _neighbours(name, n), False) if n >= TRACED_MIN_TASKS else None
 
 
 def traced_scores(name: str, n: int):
     """``(starts, ends, tasks, shift) -> u`` for one graph of ``n`` tasks, or ``None``: the
-    scores :meth:`halo_vrp.model.HaloNet.scores` gives for the turns ``shift`` (T,) of its
+    scores ``halo_vrp.model.HaloNet.scores`` gives for the turns ``shift`` (T,) of its
     anchors, float32 tensors ``(1, M, 2)``, ``(1, M, 2)``, ``(1, n, 2)`` and ``(T,)`` to
     ``(T, n, M)``."""
     return _traced(name, _neighbours(name, n), True) if n >= TRACED_MIN_TASKS else None

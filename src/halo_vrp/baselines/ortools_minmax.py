@@ -1,7 +1,7 @@
 """The paper's baseline: OR-Tools' routing solver with a global span cost on route length.
 
 One vehicle per robot, starting at its location and ending at its depot (offline, and re-solved
-over a receding horizon online: :class:`halo_vrp.online.central.OrtoolsRH`). Arc costs are the
+over a receding horizon online: ``halo_vrp.online.central.OrtoolsRH``). Arc costs are the
 instance's own times (travel over speed, plus service) scaled to integers; the time dimension's
 global span cost (coefficient 100) makes the longest route dominate the objective. Known to
 leave robots unused on large instances.
@@ -161,7 +161,7 @@ def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0)
     Returns
     -------
     Solution
-        ``method="ortools"``. Raises :class:`HaloError` when OR-Tools finds no solution.
+        ``method="ortools"``. Raises ``HaloError`` when OR-Tools finds no solution.
     """
     t_start = time.perf_counter()
     if instance.num_tasks == 0:

@@ -1,7 +1,7 @@
 """Min-max local search that polishes any solution within a time or iteration budget.
 
 A descent with inter-route moves (relocate of 1-3 tasks, swap, 2-opt*) accepted under the
-pair-lexicographic rule of :mod:`halo_vrp.baselines._moves`, and intra-route 2-opt and or-opt,
+pair-lexicographic rule of ``halo_vrp.baselines._moves``, and intra-route 2-opt and or-opt,
 all restricted to each task's nearest tasks. The rest of the budget goes to an iterated local
 search: remove a task (half the time from the longest route) and its nearest tasks, reinsert
 them where they lengthen a route least without passing the makespan, descend again, and keep the

@@ -5,7 +5,7 @@ Every engine maps a function over runs and yields the results as they finish, in
 the benches time their runs per core, and the workers share the cores.
 
 Ray is an optional dependency (``pip install -e ".[cluster]"``), imported only by
-:class:`RayEngine`. Each run is one Ray task; a task whose worker process dies is run again
+``RayEngine``. Each run is one Ray task; a task whose worker process dies is run again
 by Ray (``max_retries``), and each task's result is taken exactly once, so a killed worker
 loses no row and duplicates none.
 """
@@ -113,7 +113,7 @@ class RayEngine(Engine):
     address
         A running cluster's address (``HOST:PORT`` of ``ray start --head``, or ``auto``);
         ``None``: the cluster of ``RAY_ADDRESS`` if set, else a private one on this machine
-        with ``jobs`` CPUs (all of them when ``None``), shut down by :meth:`close`.
+        with ``jobs`` CPUs (all of them when ``None``), shut down by ``close``.
     jobs
         CPUs of a private cluster (ignored with ``address``: the cluster's own count).
     max_retries
@@ -171,10 +171,10 @@ class RayEngine(Engine):
 
 
 def make_engine(name: str = "local", jobs: int | None = None, address: str | None = None):
-    """The engine ``name`` of :data:`ENGINES`.
+    """The engine ``name`` of ``ENGINES``.
 
-    ``local``: a :class:`LocalPool` of ``jobs`` processes, or this process alone when ``jobs``
-    is ``None`` or 0; ``ray``: a :class:`RayEngine` on ``address``.
+    ``local``: a ``LocalPool`` of ``jobs`` processes, or this process alone when ``jobs``
+    is ``None`` or 0; ``ray``: a ``RayEngine`` on ``address``.
     """
     if name not in ENGINES:
         raise HaloError(f"unknown engine {name!r}; choose from {', '.join(ENGINES)}")

@@ -1,7 +1,7 @@
 """``halo bench offline``: every method on the same instances, CSV and markdown side by side.
 
 A run is one instance solved by one method row. By default the runs go one after the other in
-this process; ``jobs`` local worker processes or a Ray cluster (:mod:`halo_vrp.bench.engine`)
+this process; ``jobs`` local worker processes or a Ray cluster (``halo_vrp.bench.engine``)
 give the same rows (the same makespans for the deterministic methods; the times differ).
 Rows are appended to ``<suite>.partial.csv`` as runs finish, for ``resume``.
 """
@@ -141,8 +141,8 @@ def run_offline(
     """Run a suite, write ``out_dir/<suite>.csv`` (one line per run) and ``<suite>.md``.
 
     ``command``: the command line named in the markdown's header (default: this call).
-    ``engine``, ``jobs``, ``address``: where the runs go (:func:`~halo_vrp.bench.engine.
-    make_engine`; ``local`` without ``jobs``: this process, one run after the other).
+    ``engine``, ``jobs``, ``address``: where the runs go (``make_engine``; ``local`` without
+    ``jobs``: this process, one run after the other).
     ``resume``: continue a killed bench from ``<suite>.partial.csv`` (same options).
     """
     if suite not in SUITES:

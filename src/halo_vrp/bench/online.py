@@ -3,7 +3,7 @@
 Every policy runs on the same scenarios (a scenario is fixed by fleet, task count, hidden share
 and seed; the radii and faults do not change its draws), so columns compare side by side.
 Runs are spread over worker processes, one thread each: a local pool or the tasks of a Ray
-cluster (:mod:`halo_vrp.bench.engine`), with the same rows either way; replanning times are per
+cluster (``halo_vrp.bench.engine``), with the same rows either way; replanning times are per
 robot per replan and only comparable within one bench run.
 
 Tables (means over seeds; ``completion / makespan`` per cell):
@@ -140,7 +140,7 @@ def _run_of(row: dict) -> Run:
 
 def read_partial(path: str | Path) -> list[dict]:
     """The rows of a killed bench's ``online.partial.csv`` (or of an ``online.csv``), typed
-    as :func:`run_one` returns them; a last row cut short by the kill is dropped."""
+    as ``run_one`` returns them; a last row cut short by the kill is dropped."""
     return partial_file.read_partial(path)
 
 
@@ -159,7 +159,7 @@ def bench_online(
 
     ``command``: the command line named in the markdown's header (default: this call).
     ``engine``: ``local`` (a pool of ``jobs`` processes, default 2) or ``ray`` (a Ray task per
-    run on the cluster at ``address``; see :class:`~halo_vrp.bench.engine.RayEngine`).
+    run on the cluster at ``address``; see ``RayEngine``).
 
     Rows are appended to ``out_dir/online.partial.csv`` as runs finish; ``resume`` continues a
     killed bench from it (the runs it holds are not run again; give the same options), and

@@ -1,7 +1,7 @@
 """A bench's rows as they finish: the progress bar, the ``*.partial.csv`` and ``--resume``.
 
 A bench appends every row to its partial file the moment the row comes back from its engine
-(:mod:`halo_vrp.bench.engine`), so a killed bench loses only the runs in flight; resumed with
+(``halo_vrp.bench.engine``), so a killed bench loses only the runs in flight; resumed with
 the same options it runs only what the file lacks. The file goes once the results are written.
 """
 

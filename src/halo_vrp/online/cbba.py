@@ -91,7 +91,7 @@ def _auction(starts, ends, tasks, links):
     per (robot, task) and, after an award, updated from the two new edges of the winner's path;
     only the tasks whose cheapest edge was the one replaced are re-scanned. That makes an
     auction O(R k^2) instead of O(R k^2 p) with p the bundle length. The distances are looked
-    up in tables made once (:func:`_distances`): computing each again at every round was most
+    up in tables made once (``_distances``): computing each again at every round was most
     of a large run's time. The sums are the same, term by term, so the bids are the same bits.
     """
     r, k = starts.shape[0], tasks.shape[0]
@@ -217,7 +217,7 @@ class CBBA(Policy):
     Parameters
     ----------
     sticky
-        Past awards stand: tasks whose newest known claim (:attr:`RobotView.claims`, plans
+        Past awards stand: tasks whose newest known claim (``RobotView.claims``, plans
         are claims) is a robot outside the group stay out of the auction, unless that leaves
         the ego robot nothing, when it bids on every task it knows. Without it (``False``) two
         robots at the edge of each other's radio range can trade the same tasks forever: each

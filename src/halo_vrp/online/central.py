@@ -1,13 +1,13 @@
 """The central comparison method: OR-Tools min-max routing, re-solved over a receding horizon.
 
-:class:`OrtoolsRH` is the paper's central baseline. It is a *central* policy (its ``central``
-attribute is true; see :class:`halo_vrp.online.world.World`): every robot's view holds all
+``OrtoolsRH`` is the paper's central baseline. It is a *central* policy (its ``central``
+attribute is true; see ``halo_vrp.online.world.World``): every robot's view holds all
 active tasks and every other alive robot. The simulator calls it whenever the set of
 outstanding tasks changes, that is, at completions (and when a hidden task appears with one).
 Every robot replanning at one step asks for the same problem, so the policy solves it once
 (cached on time, task ids, robot ids and positions) and hands each robot its own route.
 
-The problem solved is the min-max one of :func:`halo_vrp.baselines.ortools_routes`: one vehicle
+The problem solved is the min-max one of ``halo_vrp.baselines.ortools_routes``: one vehicle
 per alive robot, starting where the robot is and ending at its own depot, arc costs the scaled
 distances, and a global span cost on the distance dimension so the longest route dominates. The
 search is ``PATH_CHEAPEST_ARC`` then guided local search, stopped by a short wall-time limit
@@ -15,7 +15,7 @@ search is ``PATH_CHEAPEST_ARC`` then guided local search, stopped by a short wal
 Like the offline baseline, the span-cost model is known to leave robots unused on large
 problems (beyond about 100 tasks); that is OR-Tools' behaviour and is kept as is. If OR-Tools
 finds no solution within the limit, the policy falls back to the deterministic sweep baseline
-(:func:`halo_vrp.baselines.solve_sweep`) and counts it in :attr:`OrtoolsRH.fallbacks`.
+(``halo_vrp.baselines.solve_sweep``) and counts it in ``OrtoolsRH.fallbacks``.
 """
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ class OrtoolsRH(Policy):
     so a robot that alone completed tasks in the last step keeps its plan. The policy predicts
     those robots (from the task set each was last planned for, and how much of that plan it has
     since done) and keeps their remaining routes fixed in the solve, where they still count in
-    the span; otherwise the solve could hand their tasks to no one. :attr:`mispredictions`
-    counts steps where the prediction missed (0 with :class:`halo_vrp.online.world.World`).
+    the span; otherwise the solve could hand their tasks to no one. ``mispredictions``
+    counts steps where the prediction missed (0 with ``halo_vrp.online.world.World``).
 
     Parameters
     ----------
@@ -223,9 +223,9 @@ class PolishRH(OrtoolsRH):
     """Central receding horizon with this project's min-max polish in place of OR-Tools.
 
     The same central world, cache and prediction of the robots the simulator will not replan
-    as :class:`OrtoolsRH`; each solve starts from the robots' current plans, inserts the tasks
+    as ``OrtoolsRH``; each solve starts from the robots' current plans, inserts the tasks
     no one plans where they lengthen the longest route least (``complete_routes``), and runs
-    :func:`halo_vrp.baselines.polish.polish` for a fixed number of iterations (a count, not a
+    ``halo_vrp.baselines.polish.polish`` for a fixed number of iterations (a count, not a
     clock: runs repeat bit for bit on any machine). The robots the simulator will not replan
     keep their routes and stay out of the polish. It scales where OR-Tools' span-cost model
     does not (past about 100 tasks it leaves robots unused), so it is the central reference

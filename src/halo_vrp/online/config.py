@@ -33,11 +33,11 @@ class SimConfig:
         robots, chosen at random, and at least one robot never crashes.
     crash_time
         When they crash. ``None`` (default): each crashing robot draws its own time uniformly in
-        the first half of the reference horizon :attr:`reference_horizon`.
+        the first half of the reference horizon ``reference_horizon``.
     beacon
         Whether the "mission complete" beacon exists in the world whose trace and per-run
         statistics are reported (both mission ends are always simulated; see
-        :func:`halo_vrp.online.simulate`).
+        ``halo_vrp.online.simulate``).
     max_time
         Safety stop: a world still running at this time ends, flagged ``"max_time"``.
     seed

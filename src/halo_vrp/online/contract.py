@@ -1,9 +1,9 @@
 """The plug-in contract of the online simulator: what a robot plans from, and a policy.
 
-A policy sees only the ego robot's knowledge (:class:`RobotView`) and returns the ego robot's
+A policy sees only the ego robot's knowledge (``RobotView``) and returns the ego robot's
 tasks in visiting order. The simulator calls it only when that knowledge changes (see
-:class:`halo_vrp.online.world.World`), so a policy may be as slow as a replan budget allows.
-Policies subclass :class:`Policy` and override what they need; this module imports no policy.
+``halo_vrp.online.world.World``), so a policy may be as slow as a replan budget allows.
+Policies subclass ``Policy`` and override what they need; this module imports no policy.
 """
 
 from __future__ import annotations
@@ -122,9 +122,9 @@ class StandingOrders:
 
 
 class Policy:
-    """Plans the ego robot's route from its :class:`RobotView`.
+    """Plans the ego robot's route from its ``RobotView``.
 
-    Subclasses implement :meth:`plan` and override the class attributes and no-op methods
+    Subclasses implement ``plan`` and override the class attributes and no-op methods
     below where they need more than the defaults.
 
     Attributes
@@ -155,7 +155,7 @@ class Policy:
         """Whether plans depend only on the view (no state kept between calls).
 
         Then the simulator may run the two mission endings' shared prefix once and fork the
-        world (:func:`halo_vrp.online.simulate`); a policy that keeps state sees both worlds'
+        world (``halo_vrp.online.simulate``); a policy that keeps state sees both worlds'
         calls, in order. ``False`` unless a subclass knows better.
         """
         return False

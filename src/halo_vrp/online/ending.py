@@ -1,7 +1,7 @@
 """The mission's end: the beacon, or the local rule by which a robot knows it may go home.
 
-The :class:`MissionEnd` part of :class:`halo_vrp.online.world.World`; the rules of the two
-endings are in :mod:`halo_vrp.online.world`.
+The ``MissionEnd`` part of ``halo_vrp.online.world.World``; the rules of the two
+endings are in ``halo_vrp.online.world``.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A PettingZoo ``ParallelEnv`` over the online simulator: each robot may pick its next task.
 
-The environment drives one :class:`~halo_vrp.online.world.World` (policy
-:class:`~halo_vrp.online.own_route.OwnRoute`, ending ``config.beacon``) one step at a time. An
+The environment drives one ``World`` (policy
+``OwnRoute``, ending ``config.beacon``) one step at a time. An
 environment step is the second half of a world step (move, resolve arrivals, test the ending)
 followed by the first half of the next (crashes, sensing, messages, own-route replanning), so
 every observation shows a robot's knowledge at the moment it acts on it::
@@ -47,7 +47,7 @@ class HaloParallelEnv(ParallelEnv):
     -----
     Agents are ``"robot_0" .. "robot_{M-1}"``.
 
-    **Observation** of robot ``i``, its local graph as a :class:`gymnasium.spaces.Dict` of
+    **Observation** of robot ``i``, its local graph as a ``gymnasium.spaces.Dict`` of
     zero-padded arrays, coordinates in the world's unit square (float32), 0/1 masks int8:
 
     - ``robot_xy``, ``depot_xy`` ``(R, 2)``, ``robot_mask`` ``(R,)``: row 0 is robot ``i``,
@@ -58,7 +58,7 @@ class HaloParallelEnv(ParallelEnv):
     - ``robot_robot`` ``(R, R)``: the two robots are closer than ``comm_radius``.
     - ``task_task`` ``(T, T)``: column task is one of the ``k`` nearest of row task.
 
-    ``task_task`` is the task graph :func:`halo_vrp.graph.build_graph` (the graph the learned
+    ``task_task`` is the task graph ``halo_vrp.graph.build_graph`` (the graph the learned
     allocator reads) builds from these coordinates; the other two masks are the radio and sight
     relations at the mission's radii (that graph, with every robot seeing every task, has them
     all true).
@@ -79,15 +79,15 @@ class HaloParallelEnv(ParallelEnv):
 
     **Terminations**: every agent when the mission ends (beacon world: all tasks done; local
     rule: done and home, or ``"incomplete"``); a robot when it has crashed, which removes it
-    from :attr:`agents`. **Truncations**: every agent when the clock reaches
+    from ``agents``. **Truncations**: every agent when the clock reaches
     ``config.max_time``.
 
     Attributes
     ----------
     world
-        The :class:`World` of the current episode (``None`` before the first reset).
+        The ``World`` of the current episode (``None`` before the first reset).
     outcome
-        The world's :class:`~halo_vrp.online.result.Outcome` once the episode ended, else
+        The world's ``Outcome`` once the episode ended, else
         ``None``.
     """
 
@@ -251,7 +251,7 @@ def _adjacency(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The radio, sight and task-graph masks of one unpadded observation, in numpy.
 
-    The task graph is :func:`halo_vrp.graph.build_graph`'s; ``build_graph`` itself costs
+    The task graph is ``halo_vrp.graph.build_graph``'s; ``build_graph`` itself costs
     milliseconds a call in torch on graphs this small, which an environment stepping every robot
     every ``dt`` cannot afford, and the test suite checks the two agree.
 

@@ -22,7 +22,7 @@ def nearest_chain(start: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 @nb.njit(cache=True)
 def _nearest_chain(x: float, y: float, points: np.ndarray) -> np.ndarray:
-    """:func:`nearest_chain` from ``(x, y)``, compiled.
+    """``nearest_chain`` from ``(x, y)``, compiled.
 
     Compiled because a greedy run makes thousands of chains over up to ``N`` tasks, and the
     Python loop of one ``argmin`` per step dominated the whole simulation. It computes what

@@ -1,6 +1,6 @@
 """Motion and exploration: robots travel their plans, explore, wait, and arrive at tasks.
 
-The :class:`Motion` part of :class:`halo_vrp.online.world.World`. Each step a robot spends
+The ``Motion`` part of ``halo_vrp.online.world.World``. Each step a robot spends
 ``dt`` of travel along its plan, then toward its exploration cell or home. Motion inside a step
 is continuous, and arrivals are resolved in time order: the first arrival does the task (and a
 hidden task appears), a later one is a duplicate arrival. Robot tracks are time-stamped
@@ -142,7 +142,7 @@ class Motion:
         return local
 
     def _explore(self, i: int, t: float, fresh: np.ndarray) -> np.ndarray | None:
-        """:meth:`_todo` with ``fresh`` (shape ``(C,)``) the cells not yet seen."""
+        """``_todo`` with ``fresh`` (shape ``(C,)``) the cells not yet seen."""
         if self.orders is not None:
             # a crashed robot's cells are everyone's to explore
             own = self.orders.cells[i] | self.orders.cells[self.known_crashed[i]].any(axis=0)

@@ -2,7 +2,7 @@
 
 Online the network splits the tasks of a small group of robots at almost every replan, so the
 per-call cost matters: the graph builder and the network run as one trace
-(:func:`halo_vrp.traced.traced_log_probs`) of what :func:`halo_vrp.policy.log_probs` runs
+(``halo_vrp.traced.traced_log_probs``) of what ``halo_vrp.policy.log_probs`` runs
 without load rounds.
 """
 

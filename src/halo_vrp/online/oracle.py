@@ -25,7 +25,7 @@ ORACLE_METHODS = ("best", "halo", "sweep", "ortools", "lkh")
 
 @dataclass(frozen=True)
 class OracleResult(SimResult):
-    """A :class:`SimResult` with the offline method that made it (e.g. ``"sweep+polish"``)."""
+    """A ``SimResult`` with the offline method that made it (e.g. ``"sweep+polish"``)."""
 
     method: str = ""
 
@@ -49,10 +49,10 @@ def oracle_solve(
     """Solve the oracle instance offline; the solution and the total solve time in seconds.
 
     ``method="best"`` runs ``sweep`` + polish and ``halo`` (greedy and 8 samples, the best) +
-    polish through :func:`halo_vrp.solve.solve` and keeps the smaller makespan (sweep on a
-    tie); its ``method`` says which. Any other name is one :func:`halo_vrp.solve.solve` method
+    polish through ``halo_vrp.solve.solve`` and keeps the smaller makespan (sweep on a
+    tie); its ``method`` says which. Any other name is one ``halo_vrp.solve.solve`` method
     (``halo`` then uses 8 samples too). Solve times exclude model loading and numba's one-off
-    compilation, as :func:`halo_vrp.solve.solve` reports them.
+    compilation, as ``halo_vrp.solve.solve`` reports them.
     """
     from halo_vrp.solve import solve
 
@@ -79,20 +79,20 @@ def oracle_result(
 
     Every robot follows its offline route from its depot at unit speed from ``t = 0``, and
     nothing else happens: ``config.hidden``, crashes and message loss are ignored (see the module
-    docstring). The fields of :class:`SimResult` are filled as follows:
+    docstring). The fields of ``SimResult`` are filled as follows:
 
     - ``makespan = makespan_local``: the offline makespan (longest closed route);
     - ``completion_time = completion_time_local``: when the last task is done (the longest
       route up to its last task);
     - ``tasks_completed = tasks_total = N``, ``complete`` true, statuses ``"ok"``;
     - ``replan_ms_mean = replan_ms_p95``: the **offline solve time** in milliseconds (all the
-      methods tried together, see :func:`oracle_solve`), and ``replans = 1``;
+      methods tried together, see ``oracle_solve``), and ``replans = 1``;
     - messages, duplicate arrivals and targets taken by others: 0;
     - ``distance``: each robot's route length;
     - ``method``: the offline method kept, e.g. ``"sweep+polish"`` or
       ``"halo-greedy-samples8+polish"``.
 
-    With ``trace``, the :class:`Trace` has each robot's waypoints (depot at 0, every task of its
+    With ``trace``, the ``Trace`` has each robot's waypoints (depot at 0, every task of its
     route at its arrival time, depot at the route's length; a robot with no task stays at its
     depot, one waypoint) and the completions sorted by time.
     """

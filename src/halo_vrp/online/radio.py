@@ -1,6 +1,6 @@
 """The radio: messages between robots in range, and the knowledge they carry.
 
-The :class:`Radio` part of :class:`halo_vrp.online.world.World`. Every ordered pair of alive
+The ``Radio`` part of ``halo_vrp.online.world.World``. Every ordered pair of alive
 robots within ``tau`` is a message, lost with probability ``p``; it carries what the sender knew
 at the start of the exchange (tasks, completions and when, coverage, crashes, claims) and its
 current plan, which the receiver keeps as ``sent_plans[(sender, receiver)]``.
@@ -23,9 +23,9 @@ def _exchange(
     ``s_*[row[e]]`` is the sender's row as it was before the exchange (``s_*`` of shape ``(S,
     N)``, ``(S, C)`` or ``(S, M)``, one row per sender); ``known`` ... ``claim_t`` the fleet's
     knowledge (shape ``(M, N)``, ``(M, C)``, ``(M, M)``), updated as
-    :meth:`Radio.deliver` describes; ``s_done_t`` / ``done_t`` the bounds on when known
+    ``Radio.deliver`` describes; ``s_done_t`` / ``done_t`` the bounds on when known
     tasks were done and ``crash_t`` (shape ``(M,)``) when each robot last learned of a crash
-    (:attr:`World.done_t`, :attr:`World.crash_t`); ``head`` (shape ``(M,)``) each robot's
+    (``World.done_t``, ``World.crash_t``); ``head`` (shape ``(M,)``) each robot's
     current target, ``-1`` for none; ``now`` the time. Returns each robot's count of news
     (shape ``(M,)``: messages that taught it tasks, completions or crashes) and the count of
     targets learned taken by others.

@@ -25,7 +25,7 @@ class PolicyEntry:
         One line for help texts and the docs.
     make
         Builds the policy with its shipped settings; ``None`` for a reference that is not a
-        policy (the offline oracle, :func:`halo_vrp.online.oracle.oracle_result`).
+        policy (the offline oracle, ``halo_vrp.online.oracle.oracle_result``).
     in_default_bench
         Whether ``halo bench online`` runs it unless told otherwise (slow ones are opt-in).
     """
@@ -115,8 +115,8 @@ BENCH_DEFAULT: tuple[str, ...] = tuple(e.name for e in ENTRIES if e.in_default_b
 def get_policy(name: str) -> Policy:
     """A new policy registered as ``name``, with its shipped settings.
 
-    Raises :class:`~halo_vrp.errors.HaloError` for an unknown name and for ``"oracle"``, a
-    reference rather than a policy (:func:`halo_vrp.online.oracle.oracle_result`).
+    Raises ``HaloError`` for an unknown name and for ``"oracle"``, a
+    reference rather than a policy (``halo_vrp.online.oracle.oracle_result``).
     """
     entry = REGISTRY.get(name)
     if entry is None:

@@ -29,7 +29,7 @@ class Trace:
     frames
         Optional snapshots of what the fleet knew and planned, in time order, each
         ``{"t": float, "known": [task ids known to at least one robot], "plans": [[task ids]
-        per robot]}`` (see :func:`record_frame`); ``None`` when the run did not record them.
+        per robot]}`` (see ``record_frame``); ``None`` when the run did not record them.
         They hold between their time and the next one's.
     """
 
@@ -54,7 +54,7 @@ class Trace:
 def record_frame(
     frames: list[dict] | None, t: float, known: np.ndarray, plans: Sequence[Sequence[int]]
 ) -> None:
-    """Append one :attr:`Trace.frames` snapshot to ``frames``, if anything changed.
+    """Append one ``Trace.frames`` snapshot to ``frames``, if anything changed.
 
     Parameters
     ----------
@@ -90,7 +90,7 @@ def _clean(value: float) -> float | None:
 
 @dataclass
 class Outcome:
-    """What one world measured; :func:`halo_vrp.online.simulate` turns two into a result."""
+    """What one world measured; ``halo_vrp.online.simulate`` turns two into a result."""
 
     end_time: float
     completion_time: float

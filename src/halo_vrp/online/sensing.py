@@ -1,6 +1,6 @@
 """Sensing: what robots see of tasks and of each other, and how news is counted.
 
-The :class:`Sensing` part of :class:`halo_vrp.online.world.World`. It reads the world's
+The ``Sensing`` part of ``halo_vrp.online.world.World``. It reads the world's
 positions, task status and standing orders, and updates the fleet's knowledge: ``known``,
 ``known_done``, ``done_t``, ``coverage``, ``known_crashed``, ``crash_t``, ``sweep_start`` and
 the ``news`` and ``taken`` counters.
@@ -18,7 +18,7 @@ from halo_vrp.online.scenario import ACTIVE, DONE
 
 
 class Sensing:
-    """Sensing and news (module docstring); a part of :class:`~halo_vrp.online.world.World`."""
+    """Sensing and news (module docstring); a part of ``World``."""
 
     def _init_sensing(self, m: int, n: int) -> None:
         """The fleet's knowledge of ``m`` robots and ``n`` tasks, before anyone looked."""
@@ -46,7 +46,7 @@ class Sensing:
 
     def sense(self, alive: np.ndarray) -> None:
         """Alive robots (shape ``(a,)``) see the tasks within ``r``: new active ones, and known
-        ones now done (:meth:`_learn_done_many`); then their coverage cells.
+        ones now done (``_learn_done_many``); then their coverage cells.
 
         All (robot, task) sightings are handled at once, as flat arrays: each robot changes
         only its own rows, so this is what a loop over the robots did, news counts included.
@@ -88,7 +88,7 @@ class Sensing:
         self._news_many(np.unique(who), t)
 
     def _news_many(self, robots: np.ndarray, t: float) -> None:
-        """:meth:`note_news` for each of ``robots`` (shape ``(a,)``, distinct)."""
+        """``note_news`` for each of ``robots`` (shape ``(a,)``, distinct)."""
         self.sweep_start[robots] = t
         self.news += len(robots)
 
@@ -98,7 +98,7 @@ class Sensing:
         A robot seen at the same place on two steps running, not at its depot (nor, without
         the beacon, at the rally point), has stopped where no policy with standing orders
         stops (they wait only there): it is taken for crashed. A wrong guess costs only help it
-        did not need. All (robot, robot) sightings are handled at once, as in :meth:`sense`.
+        did not need. All (robot, robot) sightings are handled at once, as in ``sense``.
         """
         t, dt = self.t, self.config.dt
         near = self._fleet_tree().query_ball_point(self.pos[alive], self.config.obs_radius)

@@ -19,11 +19,11 @@ def simulate(
 ) -> SimResult:
     """Run the mission of ``config`` under ``policy`` with and without the beacon.
 
-    The two endings (see :mod:`halo_vrp.online.world`) are two worlds over the same scenario
+    The two endings (see ``halo_vrp.online.world``) are two worlds over the same scenario
     (depots, tasks, crashes, message-loss stream); they agree until their endings part (a robot
     goes home by the local rule, or waits at a rally point where the beacon world's robot waits
-    at its depot), so for a :attr:`~halo_vrp.online.contract.Policy.stateless` policy without a
-    trace that shared prefix is simulated once (:func:`_run_forked`). ``makespan`` and
+    at its depot), so for a ``stateless`` policy without a
+    trace that shared prefix is simulated once (``_run_forked``). ``makespan`` and
     ``completion_time`` come from the beacon world, ``makespan_local`` and
     ``completion_time_local`` from the other; every other measure, and the trace, from the world
     ``config.beacon`` names.
@@ -33,13 +33,13 @@ def simulate(
     config
         The mission.
     policy
-        A :class:`~halo_vrp.online.contract.Policy` or a registered name
-        (:mod:`halo_vrp.online.registry`).
+        A ``Policy`` or a registered name
+        (``halo_vrp.online.registry``).
     trace
-        Keep waypoints and completions (see :class:`~halo_vrp.online.result.Trace`).
+        Keep waypoints and completions (see ``Trace``).
     threads
-        numba and torch threads (:func:`halo_vrp.threads.pools`): one by default, as every
-        replan is small (:mod:`halo_vrp.threads`). The outcome does not depend on it.
+        numba and torch threads (``halo_vrp.threads.pools``): one by default, as every
+        replan is small (``halo_vrp.threads``). The outcome does not depend on it.
     """
     if isinstance(policy, str):
         policy = get_policy(policy)

@@ -1,6 +1,6 @@
 """The online world: tasks appearing, robots sensing, talking, replanning and moving.
 
-One :class:`World` is one mission under one of two endings:
+One ``World`` is one mission under one of two endings:
 
 - ``beacon=True``: robots never decide by themselves that the mission is over; when the last
   task is done a beacon reaches every alive robot at that exact moment and each drives straight
@@ -8,9 +8,9 @@ One :class:`World` is one mission under one of two endings:
 - ``beacon=False`` (the local rule): robot ``i`` goes home when it knows no outstanding task and
   either it knows all ``N`` tasks done, or its coverage (its own sightings and what messages
   told it) shows every cell seen since the last moment a task may have appeared as far as it
-  knows (it looked everywhere and found nothing; :meth:`MissionEnd.proof_start
-  <halo_vrp.online.ending.MissionEnd.proof_start>`): tasks appear only at the start and at the
-  first ``H`` completions, and messages carry when each known task was done. It keeps sensing
+  knows (it looked everywhere and found nothing; ``MissionEnd.proof_start``): tasks appear
+  only at the start and at the first ``H`` completions, and messages carry when each known task
+  was done. It keeps sensing
   and listening at home and leaves again if it learns of an outstanding task or of a
   completion. The run stops when every task is done and every alive robot is
   home; if every alive robot is home (two steps running, nothing learned) with tasks left, it
@@ -53,8 +53,8 @@ def knowledge_bytes(m: int, n: int, cells: int) -> int:
 
     Per robot and task: ``known``, ``known_done``, ``planned_for`` (1 byte each), ``done_t``,
     ``claim_by``, ``claim_t`` (8 each); per robot pair 25 bytes, per robot and cell 8. A run
-    holds the world, a fork of it (:func:`halo_vrp.online.simulate`) and a step's copy of the
-    senders' rows (:meth:`~halo_vrp.online.radio.Radio.deliver`): three times that.
+    holds the world, a fork of it (``halo_vrp.online.simulate``) and a step's copy of the
+    senders' rows (``deliver``): three times that.
     """
     return 3 * (27 * m * n + 25 * m * m + 8 * m * cells)
 
@@ -83,18 +83,18 @@ def _ids(seq) -> np.ndarray:
 class World(Sensing, Radio, Motion, MissionEnd):
     """One mission of ``config`` under ``policy``; see the module docstring for the rules.
 
-    Its parts live in their own modules: :class:`~halo_vrp.online.sensing.Sensing`,
-    :class:`~halo_vrp.online.radio.Radio`, :class:`~halo_vrp.online.motion.Motion` and
-    :class:`~halo_vrp.online.ending.MissionEnd`. The state below is public: the environment
-    (:mod:`halo_vrp.online.env`) reads it, and a caller may rewrite ``plans`` between
-    :meth:`begin_step` and :meth:`end_step`.
+    Its parts live in their own modules: ``Sensing``,
+    ``Radio``, ``Motion`` and
+    ``MissionEnd``. The state below is public: the environment
+    (``halo_vrp.online.env``) reads it, and a caller may rewrite ``plans`` between
+    ``begin_step`` and ``end_step``.
 
     Parameters
     ----------
     config
         The mission.
     policy
-        Plans each robot's route from its :class:`RobotView`.
+        Plans each robot's route from its ``RobotView``.
     beacon
         Which ending (module docstring).
     trace
@@ -154,7 +154,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
     def fork(self) -> World:
-        """An independent copy of this world, to run on from here as :meth:`run` would.
+        """An independent copy of this world, to run on from here as ``run`` would.
 
         Arrays, lists (one level down: plans, tracks) and dicts are copied, the message-loss
         stream too; the scenario, the policy and the other read-only parts are shared.
@@ -228,7 +228,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
     def decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
         """Alive robots whose knowledge changed (or whose neighbours' plans did, for a policy
         that uses them, or at a standing orders' wake time) replan; ``heard`` as
-        :meth:`communicate` returns it."""
+        ``communicate`` returns it."""
         if self.policy.central:
             # a central planner (e.g. OR-Tools receding horizon) knows every active and done
             # task, and each robot's view holds every other alive robot as a neighbour
@@ -283,7 +283,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
 
         Afterwards ``plans`` holds each alive robot's route for this step's motion and ``heard``
         (length ``M``) the robots whose message reached each robot; a caller may rewrite
-        ``plans`` (to known outstanding tasks) before :meth:`end_step`. ``run`` is exactly
+        ``plans`` (to known outstanding tasks) before ``end_step``. ``run`` is exactly
         ``begin_step`` then ``end_step`` until the latter returns an outcome.
         """
         self.alive &= self.crash_times > self.t

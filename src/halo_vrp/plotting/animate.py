@@ -1,4 +1,4 @@
-"""An animated GIF of one online run, from its :class:`~halo_vrp.online.result.Trace`.
+"""An animated GIF of one online run, from its ``Trace``.
 
 Each frame shows, at one moment ``t``:
 
@@ -11,7 +11,7 @@ Each frame shows, at one moment ``t``:
   known to some robot (black), done (a cross in the colour of the robot that did it);
 - each robot's planned route: from the robot through the tasks of its plan not yet done.
 
-Knowledge and plans come from :attr:`Trace.frames`. A trace without frames (the simulator did
+Knowledge and plans come from ``Trace.frames``. A trace without frames (the simulator did
 not record them) still animates, but then every appeared task is drawn as known and no plan
 lines are drawn.
 """
@@ -36,7 +36,7 @@ from halo_vrp.errors import HaloError  # noqa: E402
 from halo_vrp.online.config import SimConfig  # noqa: E402
 from halo_vrp.online.result import Trace  # noqa: E402
 
-#: Task states, as :func:`task_states` returns them.
+#: Task states, as ``task_states`` returns them.
 NOT_APPEARED, UNKNOWN, KNOWN, DONE = 0, 1, 2, 3
 STATE_NAMES = ("not appeared", "unknown", "known", "done")
 
@@ -133,16 +133,16 @@ class _Timeline:
 
 
 def task_states(trace: Trace, config: SimConfig, t: float) -> np.ndarray:
-    """Shape ``(N,)``: each task's state at ``t``, one of :data:`NOT_APPEARED`, :data:`UNKNOWN`,
-    :data:`KNOWN`, :data:`DONE`.
+    """Shape ``(N,)``: each task's state at ``t``, one of ``NOT_APPEARED``, ``UNKNOWN``,
+    ``KNOWN``, ``DONE``.
 
-    Without :attr:`Trace.frames` every appeared task counts as known.
+    Without ``Trace.frames`` every appeared task counts as known.
     """
     return _Timeline(trace, config).states(t)
 
 
 class _Scene:
-    """The artists of one frame, built once and moved to any ``t`` by :meth:`update`."""
+    """The artists of one frame, built once and moved to any ``t`` by ``update``."""
 
     def __init__(self, trace: Trace, config: SimConfig, ax: plt.Axes) -> None:
         self.trace, self.config, self.ax = trace, config, ax
@@ -260,9 +260,9 @@ def draw_frame(trace: Trace, config: SimConfig, t: float, ax: plt.Axes | None = 
     ax
         Axes to draw on; a new figure's when ``None``.
 
-    Without :attr:`Trace.frames`, appeared tasks are drawn as known and no plans are drawn.
+    Without ``Trace.frames``, appeared tasks are drawn as known and no plans are drawn.
     The robots' scatter has the label ``"robots"`` (crashed ones: ``"crashed"``), the task
-    scatters the names in :data:`STATE_NAMES`; plan lines have the gid ``"plan"``, trails
+    scatters the names in ``STATE_NAMES``; plan lines have the gid ``"plan"``, trails
     ``"trail"``.
     """
     if not math.isfinite(t):
@@ -274,7 +274,7 @@ def draw_frame(trace: Trace, config: SimConfig, t: float, ax: plt.Axes | None = 
 
 
 def frame_times(trace: Trace, frame_dt: float | None = None, max_frames: int = 200) -> np.ndarray:
-    """The times of the frames :func:`animate_run` draws (without the held last frame)."""
+    """The times of the frames ``animate_run`` draws (without the held last frame)."""
     if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1:
         raise HaloError(f"max_frames must be a positive integer, got {max_frames!r}")
     end = end_time(trace)
@@ -310,9 +310,9 @@ def _palette(colours: np.ndarray) -> Image.Image:
 
 
 class _PaletteGifWriter(PillowWriter):
-    """:class:`~matplotlib.animation.PillowWriter` on one fixed palette.
+    """``PillowWriter`` on one fixed palette.
 
-    It takes each frame from the canvas :class:`~matplotlib.animation.FuncAnimation` has just
+    It takes each frame from the canvas ``FuncAnimation`` has just
     drawn (drawing it only if it is stale) instead of drawing it a second time.
     """
 
@@ -337,12 +337,12 @@ def animate_run(
     max_frames: int = 200,
     dpi: int = 80,
 ) -> Path:
-    """Write an animated GIF of the run of ``trace`` (one :func:`draw_frame` per frame).
+    """Write an animated GIF of the run of ``trace`` (one ``draw_frame`` per frame).
 
     Parameters
     ----------
     trace, config
-        The run and its configuration, as for :func:`draw_frame`.
+        The run and its configuration, as for ``draw_frame``.
     path
         The ``.gif`` to write; its folder must exist.
     fps
@@ -355,7 +355,7 @@ def animate_run(
     dpi
         Resolution (the figure is 6.6 x 5.2 inches: 528 x 416 pixels at the default 80).
 
-    The last frame is held for a second. Without :attr:`Trace.frames`, appeared tasks are drawn
+    The last frame is held for a second. Without ``Trace.frames``, appeared tasks are drawn
     as known and no plans are drawn. The same arguments give the same file, byte for byte.
     Returns ``path``.
     """

@@ -80,7 +80,7 @@ def plot_solution(
 
 
 def save_solution_plot(solution: Solution, path: str | Path, on_map: Map | None = None) -> None:
-    """Write :func:`plot_solution` to an image file and close the figure."""
+    """Write ``plot_solution`` to an image file and close the figure."""
     fig, ax = plt.subplots(figsize=(7.5, 6))
     plot_solution(solution, ax=ax, on_map=on_map)
     fig.savefig(path, dpi=120, bbox_inches="tight")

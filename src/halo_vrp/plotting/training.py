@@ -22,7 +22,7 @@ def plot_training(log_csv: str | Path, ax: plt.Axes | None = None) -> plt.Axes:
     Parameters
     ----------
     log_csv
-        The ``log.csv`` that :func:`halo_vrp.train.train` writes.
+        The ``log.csv`` that ``halo_vrp.train.train`` writes.
     ax
         Axes to draw on; a new figure's when ``None``.
     """
@@ -47,7 +47,7 @@ def plot_training(log_csv: str | Path, ax: plt.Axes | None = None) -> plt.Axes:
 
 
 def save_training_plot(log_csv: str | Path, path: str | Path) -> None:
-    """Write :func:`plot_training` to an image file."""
+    """Write ``plot_training`` to an image file."""
     fig, ax = plt.subplots(figsize=(7, 4))
     plot_training(log_csv, ax=ax)
     fig.tight_layout()

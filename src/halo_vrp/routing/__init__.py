@@ -20,7 +20,7 @@ def get_router(name: str = "numba") -> Router:
     """The router registered as ``name``, with its default parameters.
 
     Names: ``"numba"`` (default), ``"ortools"``, ``"exact"`` (at most 12 tasks per problem),
-    ``"lkh"`` (needs the optional ``elkai`` package). Raises :class:`HaloError` for an unknown
+    ``"lkh"`` (needs the optional ``elkai`` package). Raises ``HaloError`` for an unknown
     name, listing the known ones.
     """
     try:

@@ -79,7 +79,7 @@ def _exact_batch(starts, ends, tasks, counts):
 class ExactRouter:
     """Optimal routes by Held-Karp dynamic programming, for problems of at most 12 tasks.
 
-    Raises :class:`HaloError` when a problem has more tasks.
+    Raises ``HaloError`` when a problem has more tasks.
     """
 
     name: ClassVar[str] = "exact"
@@ -87,7 +87,7 @@ class ExactRouter:
     def route(
         self, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray, counts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Order each problem's tasks optimally; see :class:`halo_vrp.routing.base.Router`."""
+        """Order each problem's tasks optimally; see ``halo_vrp.routing.base.Router``."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
         if len(counts) and counts.max() > MAX_EXACT_TASKS:
             raise HaloError(
@@ -153,7 +153,7 @@ class LKHRouter:
     def route(
         self, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray, counts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Order each problem's tasks; see :class:`halo_vrp.routing.base.Router`."""
+        """Order each problem's tasks; see ``halo_vrp.routing.base.Router``."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
         b, n = tasks.shape[:2]
         order = np.full((b, n), -1, dtype=np.int64)

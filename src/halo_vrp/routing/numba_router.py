@@ -456,7 +456,7 @@ def _route_chunk(
 @nb.njit(parallel=True, cache=True, fastmath=True)
 def _route_batch(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
                  kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
-    """The batch's routes and lengths, chunks in parallel (:func:`_route_chunk`)."""
+    """The batch's routes and lengths, chunks in parallel (``_route_chunk``)."""
     b = counts.shape[0]
     order = np.full((b, width), -1, dtype=np.int64)
     length = np.zeros(b)
@@ -469,7 +469,7 @@ def _route_batch(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_
 @nb.njit(cache=True, fastmath=True)
 def _route_batch_serial(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
                         kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
-    """:func:`_route_batch` on the calling thread alone: no thread pool is woken."""
+    """``_route_batch`` on the calling thread alone: no thread pool is woken."""
     b = counts.shape[0]
     order = np.full((b, width), -1, dtype=np.int64)
     length = np.zeros(b)
@@ -526,7 +526,7 @@ class NumbaRouter:
     def route(
         self, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray, counts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Order each problem's tasks; see :class:`halo_vrp.routing.base.Router`."""
+        """Order each problem's tasks; see ``halo_vrp.routing.base.Router``."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
         no_costs, no_nodes = np.zeros((0, 0)), np.zeros((0, 0), np.int64)
         return self._run(starts, ends, tasks, no_costs, no_nodes, counts, tasks.shape[1])

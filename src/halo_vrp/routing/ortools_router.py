@@ -75,7 +75,7 @@ class ORToolsRouter:
     def route(
         self, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray, counts: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Order each problem's tasks; see :class:`halo_vrp.routing.base.Router`."""
+        """Order each problem's tasks; see ``halo_vrp.routing.base.Router``."""
         starts, ends, tasks, counts = check_batch(starts, ends, tasks, counts)
         b, n = tasks.shape[:2]
         order = np.full((b, n), -1, dtype=np.int64)

@@ -16,13 +16,13 @@ INSTANCES = ("offline", "local-views")
 class TrainConfig:
     """Everything that defines a training run (all plain values, so ``TrainConfig(**kw)``).
 
-    The shipped weights each come from a named recipe, :meth:`named` (``halo train --config
+    The shipped weights each come from a named recipe, ``named`` (``halo train --config
     NAME``); its defaults are the recipe.
 
     Parameters
     ----------
     model
-        Named architecture (:meth:`halo_vrp.model.ModelConfig.named`).
+        Named architecture (``halo_vrp.model.ModelConfig.named``).
     seed
         Seeds the initial weights, the instances and the samples.
     steps
@@ -35,17 +35,17 @@ class TrainConfig:
         Adam learning rate, decayed linearly to ``lr * lr_final`` at the last step (1: constant);
         gradient-norm clipping (0: none).
     baseline
-        REINFORCE baseline, ``instance`` or ``batch`` (:mod:`halo_vrp.train.reinforce`).
+        REINFORCE baseline, ``instance`` or ``batch`` (``halo_vrp.train.reinforce``).
     single_random
-        :attr:`Curriculum.single_random`: share of the single-depot instances whose depot
+        ``Curriculum.single_random``: share of the single-depot instances whose depot
         spreads over the square with the curriculum instead of staying at the centre (0: none).
     instances
         ``"offline"``: the depot curriculum's instances; ``"local-views"``: the online planner's
-        local views of :mod:`halo_vrp.train.views` (robots away from their depots; the
+        local views of ``halo_vrp.train.views`` (robots away from their depots; the
         curriculum and ``num_tasks`` / ``num_robots`` then apply to validation only, and the
         ``val_multi`` set holds fixed local views of 4 robots and 20 tasks).
     robots_choices
-        :attr:`Curriculum.fleet_sizes`: each step draws its fleet size from these (empty: every
+        ``Curriculum.fleet_sizes``: each step draws its fleet size from these (empty: every
         step has ``num_robots``). The validation sets keep ``num_robots``.
     init
         Start from trained weights instead of random ones: the name of a recipe (trained
@@ -99,7 +99,7 @@ class TrainConfig:
 
     @classmethod
     def named(cls, name: str, **overrides) -> TrainConfig:
-        """The recipe ``name`` of :data:`RECIPES` (the shipped weights' own), with overrides."""
+        """The recipe ``name`` of ``RECIPES`` (the shipped weights' own), with overrides."""
         if name not in RECIPES:
             raise HaloError(f"unknown training recipe {name!r}; choose from {', '.join(RECIPES)}")
         return replace(RECIPES[name], **overrides)

@@ -2,7 +2,7 @@
 
 A run launched by ``torchrun`` (``WORLD_SIZE`` > 1 in the environment) joins a process group,
 gloo on the CPU and nccl on CUDA; each rank draws its own share of the batch, gradients are
-averaged by :class:`~torch.nn.parallel.DistributedDataParallel`, and rank 0 alone validates,
+averaged by ``DistributedDataParallel``, and rank 0 alone validates,
 logs and writes files. A single process (no ``torchrun``, or ``torchrun`` with one process)
 joins no group and trains exactly as before.
 """
@@ -69,7 +69,7 @@ class World:
     def from_main(self, make: Callable[[], T]) -> T:
         """``make()`` run on rank 0 and its value sent to every rank (picklable values only).
 
-        A :class:`HaloError` raised on rank 0 is raised on every rank, so all of them stop
+        A ``HaloError`` raised on rank 0 is raised on every rank, so all of them stop
         with the same message instead of waiting on a collective forever.
         """
         if not self.distributed:
@@ -100,7 +100,7 @@ class World:
 
 
 def current_world(device: str | None = None) -> World:
-    """The :class:`World` of the initialised process group (one process when there is none)."""
+    """The ``World`` of the initialised process group (one process when there is none)."""
     device = device or default_device()
     if device not in DEVICES:
         raise HaloError(f"unknown device {device!r}; choose from {DEVICES}")
@@ -119,7 +119,7 @@ def current_world(device: str | None = None) -> World:
 def process_group(device: str | None = None) -> Iterator[World]:
     """Join the process group ``torchrun`` describes in the environment (``WORLD_SIZE``,
     ``RANK``, ``MASTER_ADDR``, ...) for the duration of the block; without it, or with one
-    process, join nothing. Yields this process's :class:`World`."""
+    process, join nothing. Yields this process's ``World``."""
     device = device or default_device()
     size = int(os.environ.get("WORLD_SIZE", "1"))
     if size <= 1 or (tdist.is_available() and tdist.is_initialized()):
@@ -140,7 +140,7 @@ def process_group(device: str | None = None) -> Iterator[World]:
 
 
 def wrap(model: torch.nn.Module, world: World) -> torch.nn.Module:
-    """``model`` on ``world.device``, inside :class:`DistributedDataParallel` when there are
+    """``model`` on ``world.device``, inside ``DistributedDataParallel`` when there are
     several ranks (which also copies rank 0's weights to every rank)."""
     model = model.to(world.device)
     if not world.distributed:
@@ -152,13 +152,13 @@ def wrap(model: torch.nn.Module, world: World) -> torch.nn.Module:
 
 
 def unwrap(model: torch.nn.Module) -> torch.nn.Module:
-    """The network inside a :class:`DistributedDataParallel` wrapper (``model`` itself if
+    """The network inside a ``DistributedDataParallel`` wrapper (``model`` itself if
     none): the object with ``config``, ``scores`` and the state dict without ``module.``."""
     return getattr(model, "module", model)
 
 
 def on_device(g, device: str):
-    """A copy of the dataclass ``g`` (a :class:`~halo_vrp.graph.GraphBatch`) with every
+    """A copy of the dataclass ``g`` (a ``GraphBatch``) with every
     tensor moved to ``device`` (``g`` itself on the CPU)."""
     if device == "cpu":
         return g

@@ -10,7 +10,7 @@ Outputs in ``out_dir``: ``config.json``, ``log.csv`` (one row every ``val_every`
 centre depot and one depot per robot) and
 ``final.pt`` (model after the last step).
 
-Under ``torchrun`` (:mod:`halo_vrp.train.distributed`) each of the ``W`` ranks draws
+Under ``torchrun`` (``halo_vrp.train.distributed``) each of the ``W`` ranks draws
 ``batch_size / W`` instances per step from ``(seed, step, rank)``, the gradients are averaged
 across ranks, and rank 0 alone validates, logs and writes these files; the logged training
 makespan and loss are the means over every rank's instances. A resumed run reads its
@@ -86,7 +86,7 @@ def train_step(
     """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss) of
     this rank's share of it.
 
-    ``model``: the network, or its :class:`~torch.nn.parallel.DistributedDataParallel`
+    ``model``: the network, or its ``DistributedDataParallel``
     wrapper when ``world`` has several ranks (whose backward pass averages the gradients);
     ``world``: this process's place in the run (default: the only process, on the CPU).
     """
