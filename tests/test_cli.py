@@ -1,3 +1,4 @@
+import argparse
 import csv
 import json
 import subprocess
@@ -298,10 +299,10 @@ def test_help_texts_show_no_markup():
     stack = [parser]
     while stack:
         for action in stack.pop()._actions:
-            for sub in getattr(action, "choices", None) or {}:
-                if hasattr(action.choices[sub], "format_help"):
-                    texts.append(action.choices[sub].format_help())
-                    stack.append(action.choices[sub])
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    texts.append(sub.format_help())
+                    stack.append(sub)
     assert len(texts) > 10
     for text in texts:
         assert "``" not in text and ":class:" not in text and ":func:" not in text, text
