@@ -47,11 +47,11 @@ def test_generate_then_solve(tmp_path, capsys):
     assert main(["generate", "--tasks", "20", "--robots", "3", "--output", str(inst)]) == 0
     out = tmp_path / "out"
     assert main(["solve", str(inst), "--method", "sweep", "--output-dir", str(out), "--sol"]) == 0
-    data = json.loads((out / "g.json").read_text())
+    data = json.loads((out / "g.sweep.json").read_text())
     assert data["num_robots"] == 3
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 22))
     assert data["makespan"] >= data["lower_bound"]
-    assert (out / "g.sol").exists()
+    assert (out / "g.sweep.sol").exists()
     assert "makespan" in capsys.readouterr().out
 
 
@@ -66,7 +66,11 @@ def test_generate_npz_batch(tmp_path):
         main(["solve", str(path), "--robots", "2", "--method", "sweep", "--output-dir", str(out)])
         == 0
     )
-    assert sorted(p.name for p in out.iterdir()) == ["b_0.json", "b_1.json", "b_2.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "b_0.sweep.json",
+        "b_1.sweep.json",
+        "b_2.sweep.json",
+    ]
 
 
 def test_entry_point_runs_without_traceback(tmp_path):
@@ -106,10 +110,10 @@ def test_bad_checkpoint_gives_one_error_line(tmp_path, capsys):
 
 def test_default_solve_uses_shipped_model(tmp_path):
     assert main(["solve", "--output-dir", str(tmp_path), "--plot"]) == 0
-    data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+    data = json.loads((tmp_path / "default_n100_m10.halo-turns4.json").read_text())
     assert data["method"] == "halo-turns4"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
-    assert (tmp_path / "default_n100_m10.png").exists()
+    assert (tmp_path / "default_n100_m10.halo-turns4.png").exists()
 
 
 def test_solve_turns_and_samples(tmp_path, capsys):
@@ -118,7 +122,7 @@ def test_solve_turns_and_samples(tmp_path, capsys):
         (["--samples", "3"], "halo-turns4-samples3"),
     ):
         assert main(["solve", *args, "--output-dir", str(tmp_path)]) == 0
-        data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+        data = json.loads((tmp_path / f"default_n100_m10.{method}.json").read_text())
         assert data["method"] == method
         assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     for bad in (["--turns", "0"], ["--samples", "-1"]):
@@ -129,7 +133,7 @@ def test_solve_turns_and_samples(tmp_path, capsys):
 
 def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
     assert main(["solve", "--load-rounds", "0", "--output-dir", str(tmp_path)]) == 0
-    data = json.loads((tmp_path / "default_n100_m10.json").read_text())
+    data = json.loads((tmp_path / "default_n100_m10.halo-turns4.json").read_text())
     assert data["method"] == "halo-turns4"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
     with pytest.raises(SystemExit) as exc:
@@ -270,9 +274,9 @@ def test_asymmetric_matrix_defaults_to_ortools_and_checks(tmp_path, capsys):
     path = _matrix_file(tmp_path, rows)
     out = tmp_path / "out"
     assert main(["solve", path, "--time-limit", "0.2", "--output-dir", str(out)]) == 0
-    data = json.loads((out / "m.json").read_text())
+    data = json.loads((out / "m.ortools.json").read_text())
     assert data["method"] == "ortools"
-    assert main(["check", path, str(out / "m.json")]) == 0
+    assert main(["check", path, str(out / "m.ortools.json")]) == 0
     assert "valid" in capsys.readouterr().out
 
 
@@ -281,11 +285,11 @@ def test_speeds_change_the_answer_and_check_recomputes(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["solve", path, "--method", "sweep", "--polish", "0.1", "--output-dir", str(out),
                  "--speeds", "1,2"]) == 0  # fmt: skip
-    data = json.loads((out / "m.json").read_text())
+    data = json.loads((out / "m.sweep+polish.json").read_text())
     assert data["makespan"] == pytest.approx(5.0)  # by hand: {2} at speed 1, {3, 4} at speed 2
-    assert main(["check", path, str(out / "m.json"), "--speeds", "1,2"]) == 0
+    assert main(["check", path, str(out / "m.sweep+polish.json"), "--speeds", "1,2"]) == 0
     capsys.readouterr()
-    assert main(["check", path, str(out / "m.json")]) == 2  # at unit speeds it takes longer
+    assert main(["check", path, str(out / "m.sweep+polish.json")]) == 2  # unit speeds: longer
     assert "claimed" in _error_line(capsys)
     assert main(["solve", path, "--speeds", "1,2,3", "--output-dir", str(out)]) == 2
     assert "3 speeds for 2 robots" in _error_line(capsys)
@@ -306,3 +310,14 @@ def test_help_texts_show_no_markup():
     assert len(texts) > 10
     for text in texts:
         assert "``" not in text and ":class:" not in text and ":func:" not in text, text
+
+
+def test_solutions_are_named_by_method_and_a_replaced_one_is_said(tmp_path, capsys):
+    inst = tmp_path / "g.vrp"
+    assert main(["generate", "--tasks", "12", "--robots", "2", "--output", str(inst)]) == 0
+    out = tmp_path / "out"
+    for method in ("sweep", "ortools", "sweep"):
+        args = ["solve", str(inst), "--method", method, "--time-limit", "0.1"]
+        assert main([*args, "--output-dir", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["g.ortools.json", "g.sweep.json"]
+    assert "replacing 1 of the same instance and method" in capsys.readouterr().out

@@ -108,7 +108,7 @@ def _cmd_solve(args: argparse.Namespace) -> None:
         print(f"no instance given: solving generated {todo[0][0].name}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, replaced = [], 0
     for inst, source in tqdm(todo, desc="solving", unit="inst", disable=len(todo) < 2):
         sol = solve(
             inst,
@@ -122,18 +122,21 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             load_rounds=args.load_rounds,
             threads=args.threads,
         )
-        io.write_json(out / f"{inst.name}.json", sol)
+        stem = f"{inst.name}.{sol.method}"  # the method in the name: runs sit side by side
+        replaced += (out / f"{stem}.json").exists()
+        io.write_json(out / f"{stem}.json", sol)
         if args.sol:
-            io.write_sol(out / f"{inst.name}.sol", sol)
+            io.write_sol(out / f"{stem}.sol", sol)
         if args.plot:
             from halo_vrp.plotting import save_solution_plot
 
             on_map = io.read_map(source) if source is not None else None
-            save_solution_plot(sol, out / f"{inst.name}.png", on_map=on_map)
+            save_solution_plot(sol, out / f"{stem}.png", on_map=on_map)
         lb = sol.lower_bound()
         rows.append((inst.name, sol.method, sol.makespan(), lb, sol.runtime_s))
     print(_table(rows))
-    print(f"wrote {len(rows)} solution(s) to {out}")
+    again = f", replacing {replaced} of the same instance and method" if replaced else ""
+    print(f"wrote {len(rows)} solution(s) to {out} as <instance>.<method>.json{again}")
 
 
 def _cmd_check(args: argparse.Namespace) -> None:
