@@ -301,25 +301,62 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
     )
     if args.gif and not args.gif.endswith(".gif"):
         raise HaloError(f"--gif must name a .gif file, got {args.gif}")
+    from tqdm import tqdm
+
     want_trace = args.trace is not None or args.gif is not None
     if args.policy == "oracle":
         from halo_vrp.online.oracle import oracle_result
 
         result = oracle_result(config, trace=want_trace)
     else:
-        result = simulate(config, args.policy, trace=want_trace, threads=args.threads)
+        # both mission endings are simulated, so the bar counts the steps of both worlds
+        with tqdm(desc="simulating", unit="step", delay=2, leave=False) as bar:
+
+            def step(t: float) -> None:
+                bar.set_postfix_str(f"t={t:.2f}", refresh=False)
+                bar.update()
+
+            result = simulate(
+                config, args.policy, trace=want_trace, threads=args.threads, progress=step
+            )
     Path(args.json).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
     if args.trace:
         result.write_trace(args.trace)
     if args.gif:
         from halo_vrp.plotting import animate_run
 
-        animate_run(result.trace, config, args.gif)
+        with tqdm(desc="drawing the GIF", unit="frame", delay=1, leave=False) as bar:
+
+            def frame(k: int, total: int) -> None:
+                bar.total = total
+                bar.update(k + 1 - bar.n)
+
+            animate_run(result.trace, config, args.gif, progress=frame)
         print(f"wrote {args.gif}")
-    for key in ("completion_time", "makespan", "makespan_local", "tasks_completed"):
-        print(f"{key:>16}: {getattr(result, key)}")
-    print(f"{'replan_ms_mean':>16}: {result.replan_ms_mean:.3f}")
+    print(_run_summary(result, config))
     print(f"wrote {args.json}")
+
+
+def _run_summary(result, config) -> str:
+    """What a simulated run measured, a line each with what the number means."""
+    rows = [
+        ("completion_time", f"{result.completion_time:.3f}", "the last task done"),
+        ("makespan", f"{result.makespan:.3f}",
+         "every robot home, sent there by the mission-complete beacon"),
+        ("makespan_local", f"{result.makespan_local:.3f}",
+         "every robot home by its own rule, with no beacon (it must know the mission over)"),
+        ("tasks_completed", f"{result.tasks_completed} of {result.tasks_total}", ""),
+        ("messages", f"{result.messages} sent, {result.messages_delivered} delivered",
+         f"between robots within tau = {config.comm_radius:g}"),
+        ("replan_ms_mean", f"{result.replan_ms_mean:.3f}", "milliseconds per replan, per robot"),
+    ]  # fmt: skip
+    lines = [f"{key:>16}: {value:<22} {what}".rstrip() for key, value, what in rows]
+    if result.messages == 0 and config.num_robots > 1:
+        lines.append(
+            f"warning: no two robots came within tau = {config.comm_radius:g} of each other: "
+            "no message was sent and every robot planned alone"
+        )
+    return "\n".join(lines)
 
 
 def _cmd_bench_online(args: argparse.Namespace) -> None:

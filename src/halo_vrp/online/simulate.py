@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from halo_vrp.errors import HaloError
@@ -15,7 +17,12 @@ from halo_vrp.threads import pools
 
 
 def simulate(
-    config: SimConfig, policy: Policy | str, *, trace: bool = False, threads: int = 1
+    config: SimConfig,
+    policy: Policy | str,
+    *,
+    trace: bool = False,
+    threads: int = 1,
+    progress: Callable[[float], None] | None = None,
 ) -> SimResult:
     """Run the mission of ``config`` under ``policy`` with and without the beacon.
 
@@ -40,6 +47,8 @@ def simulate(
     threads
         numba and torch threads (``halo_vrp.threads.pools``): one by default, as every
         replan is small (``halo_vrp.threads``). The outcome does not depend on it.
+    progress
+        Called with the simulated time after every step of either world (a progress bar).
     """
     if isinstance(policy, str):
         policy = get_policy(policy)
@@ -49,14 +58,17 @@ def simulate(
         policy.warm_up()
         scenario = Scenario.sample(config)
         if trace or not policy.stateless:
-            with_beacon = World(
-                config, policy, beacon=True, trace=trace and config.beacon, scenario=scenario
-            ).run()
-            local = World(
-                config, policy, beacon=False, trace=trace and not config.beacon, scenario=scenario
-            ).run()
+            outcomes = []
+            for beacon in (True, False):  # one after the other: one world in memory at a time
+                world = World(
+                    config, policy, beacon=beacon, trace=trace and config.beacon == beacon,
+                    scenario=scenario,
+                )  # fmt: skip
+                world.on_step = progress
+                outcomes.append(world.run())
+            with_beacon, local = outcomes
         else:
-            with_beacon, local = _run_forked(config, policy, scenario)
+            with_beacon, local = _run_forked(config, policy, scenario, progress)
     main = with_beacon if config.beacon else local
     ms = np.asarray(main.replan_ms)
     return SimResult(
@@ -83,7 +95,9 @@ def simulate(
     )
 
 
-def _run_forked(config: SimConfig, policy: Policy, scenario: Scenario) -> tuple[Outcome, Outcome]:
+def _run_forked(
+    config: SimConfig, policy: Policy, scenario: Scenario, progress=None
+) -> tuple[Outcome, Outcome]:
     """The beacon world's and the local-rule world's outcomes, the shared prefix run once.
 
     The two worlds make the same moves until their endings part (``World.endings_parted``: a
@@ -95,12 +109,15 @@ def _run_forked(config: SimConfig, policy: Policy, scenario: Scenario) -> tuple[
     longer one alone when the endings part late.
     """
     local = World(config, policy, beacon=False, scenario=scenario)
+    local.on_step = progress
     while True:
         before = local.fork()
         local.begin_step()
         outcome = local.end_step()  # the endings may part in either half of the step
         if local.endings_parted or local.completed == config.num_tasks or outcome is not None:
             break
+        if progress is not None:
+            progress(local.t)
     before.beacon = True
     with_beacon = before.run()
     return with_beacon, outcome if outcome is not None else local.run()

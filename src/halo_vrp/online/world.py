@@ -152,6 +152,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
         self._tree, self._tree_t = None, None  # _fleet_tree's cache
         self.orders = policy.standing_orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
+        self.on_step = None  # called with the time after every step (a progress bar's hook)
 
     def fork(self) -> World:
         """An independent copy of this world, to run on from here as ``run`` would.
@@ -277,6 +278,8 @@ class World(Sensing, Radio, Motion, MissionEnd):
             outcome = self.end_step()
             if outcome is not None:
                 return outcome
+            if self.on_step is not None:
+                self.on_step(self.t)
 
     def begin_step(self) -> None:
         """First half of a step: crashed robots drop out, then sense, communicate and replan.

@@ -336,6 +336,7 @@ def animate_run(
     frame_dt: float | None = None,
     max_frames: int = 200,
     dpi: int = 80,
+    progress=None,
 ) -> Path:
     """Write an animated GIF of the run of ``trace`` (one ``draw_frame`` per frame).
 
@@ -354,6 +355,8 @@ def animate_run(
         The most frames; a ``frame_dt`` that needs more is an error.
     dpi
         Resolution (the figure is 6.6 x 5.2 inches: 528 x 416 pixels at the default 80).
+    progress
+        Called as ``progress(frame, frames)`` after each frame is drawn (a progress bar).
 
     The last frame is held for a second. Without ``Trace.frames``, appeared tasks are drawn
     as known and no plans are drawn. The same arguments give the same file, byte for byte.
@@ -379,7 +382,8 @@ def animate_run(
             fig, lambda k: scene.update(float(times[k])), frames=len(times), blit=False,
             repeat=False, cache_frame_data=False,
         )  # fmt: skip
-        anim.save(path, writer=_PaletteGifWriter(fps, _palette(scene.colours)), dpi=dpi)
+        writer = _PaletteGifWriter(fps, _palette(scene.colours))
+        anim.save(path, writer=writer, dpi=dpi, progress_callback=progress)
     finally:
         plt.close(fig)
     return path
