@@ -18,10 +18,14 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from halo_vrp.errors import HaloError
+
+try:
+    from gymnasium import spaces
+    from pettingzoo import ParallelEnv
+except ImportError:  # an optional extra: only this module needs them
+    raise HaloError("the PettingZoo environment needs: pip install 'halo-vrp[env]'") from None
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.own_route import OwnRoute
 from halo_vrp.online.result import Outcome
