@@ -2,6 +2,8 @@ site_name: halo-vrp
 site_description: Min-max multi-robot routing with the HALO allocator, offline and online
 repo_name: halo-vrp
 docs_dir: docs
+exclude_docs: |
+  *.py
 strict: true
 validation:
   omitted_files: warn
@@ -18,6 +20,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Tutorial: tutorial.md
   - File formats: formats.md
   - Offline methods: offline.md
   - The network and its training: model.md
@@ -26,6 +29,7 @@ nav:
   - Running on a cluster: cluster.md
   - Design decisions: design.md
   - API reference: api.md
+  - Changelog: changelog.md
 
 markdown_extensions:
   - admonition
@@ -36,6 +40,9 @@ markdown_extensions:
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: true
+
+hooks:
+  - docs/hooks.py
 
 plugins:
   - search
