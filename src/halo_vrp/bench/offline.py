@@ -214,7 +214,7 @@ def markdown_table(
         *([took + ".", ""] if took else []),
         "Mean makespan (mean wall seconds per instance); lower bound max_j min_i (|l_i - t_j| +"
         " |t_j - d_i|); [k empty]: routes left unused; x: no solution (k of the instances"
-        " failed).",
+        " failed); *: below the best known value listed (that value was not optimal).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -234,6 +234,11 @@ def markdown_table(
             t = np.mean([r["runtime_s"] for r in ok])
             empty = sum(r["empty_routes"] for r in ok)
             cell = f"{mk:.4f} ({t:.2f}s)" + (f" [{empty} empty]" if empty else "")
+            best = setting.references.get("best known")
+            # best known values are listed to 2 decimals, or rounded to integers: beyond that
+            margin = 0.5 if best is not None and float(best).is_integer() else 0.005
+            if best is not None and not failed and mk < best - margin:
+                cell += " *"
             cells.append(cell + (f" x{failed}" if failed else ""))
         cells += [f"{setting.references[k]:.4f}" if k in setting.references else "" for k in refs]
         lines.append("| " + " | ".join(cells) + " |")
