@@ -108,20 +108,19 @@ def _cmd_solve(args: argparse.Namespace) -> None:
         print(f"no instance given: solving generated {todo[0][0].name}")
     out = Path(args.output_dir)
     out.mkdir(parents=True, exist_ok=True)
+    options = {
+        "time_limit_s": args.time_limit,
+        "seed": args.seed,
+        "turns": args.turns,
+        "samples": args.samples,
+        "model": args.model,
+        "load_rounds": args.load_rounds,
+        "threads": args.threads,
+    }
+    _warm_up(todo[0][0], args.method, args.polish, options)
     rows, replaced = [], 0
     for inst, source in tqdm(todo, desc="solving", unit="inst", disable=len(todo) < 2):
-        sol = solve(
-            inst,
-            args.method,
-            polish_s=args.polish,
-            time_limit_s=args.time_limit,
-            seed=args.seed,
-            turns=args.turns,
-            samples=args.samples,
-            model=args.model,
-            load_rounds=args.load_rounds,
-            threads=args.threads,
-        )
+        sol = solve(inst, args.method, polish_s=args.polish, **options)
         stem = f"{inst.name}.{sol.method}"  # the method in the name: runs sit side by side
         replaced += (out / f"{stem}.json").exists()
         io.write_json(out / f"{stem}.json", sol)
@@ -137,6 +136,26 @@ def _cmd_solve(args: argparse.Namespace) -> None:
     print(_table(rows))
     again = f", replacing {replaced} of the same instance and method" if replaced else ""
     print(f"wrote {len(rows)} solution(s) to {out} as <instance>.<method>.json{again}")
+
+
+def _warm_up(instance, method: str | None, polish_s: float, options: dict) -> None:
+    """Load (or, on first use, compile) the solve's kernels before its clock, and say so when
+    numba has nothing cached yet: that takes about a minute, once per installation."""
+    from tqdm import tqdm
+
+    from halo_vrp.routing import numba_router
+    from halo_vrp.solve import warm_up
+
+    cache = Path(numba_router.__file__).parent / "__pycache__"
+    fresh = not any(cache.glob("numba_router.*.nbi"))
+    text = "first use: numba compiles its kernels, once per installation (about a minute)"
+    with tqdm(desc=text, unit="step", disable=not fresh, leave=False) as bar:
+
+        def step(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        warm_up(instance, method, polish_s=polish_s, progress=step, **options)
 
 
 def _cmd_check(args: argparse.Namespace) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -10,7 +9,7 @@ from dataclasses import dataclass
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
-from halo_vrp.threads import SERIAL_BELOW_TASKS, pools, solve_threads
+from halo_vrp.threads import pools, solve_threads
 
 
 @dataclass(frozen=True)
@@ -123,30 +122,64 @@ def _run(instance: Instance, method: str, opts: SolveOptions, polish_s: float) -
     return solution
 
 
-@functools.cache
-def _warm_up(method: str, model: str, polish: bool, matrix: bool) -> None:
-    """Load weights and numba's compiled kernels once per process, before any clock starts.
+_WARM: set[tuple] = set()  # what warm_up has loaded in this process
 
-    Like model loading, this one-off cost (about a second from numba's cache)
-    is not part of a solve's ``runtime_s``. OR-Tools and LKH have nothing to warm. It runs on
-    one thread and on every core: the router has a serial kernel and a parallel one
-    (``halo_vrp.threads``), each compiled or loaded on first use, for coordinates or for a
-    cost ``matrix``.
+
+def warm_up(
+    instance: Instance,
+    method: str | None = None,
+    *,
+    polish_s: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+    **options,
+) -> None:
+    """Load the weights and numba's compiled kernels that ``solve(instance, method, ...)``
+    runs, once per process, so that no clock counts them (``solve`` calls it too).
+
+    From numba's cache this takes about a second; the first use after an install compiles
+    the kernels, about a minute. ``progress(done, total)`` is called after each of the steps
+    (the method's construction, then the polish), for a progress bar. OR-Tools and LKH have
+    nothing to warm but the network's trace for ``halo``.
     """
-    if method in ("ortools", "lkh"):
-        return
+    method = default_method(instance) if method is None else method
+    opts = SolveOptions(**options)
+    threads = solve_threads(instance.num_tasks, opts.threads)
+    steps = []
+    if method not in ("ortools", "lkh"):
+        steps.append((method, opts.model, False, instance.euclidean, threads))
+        if polish_s > 0:
+            steps.append((method, opts.model, True, instance.euclidean, threads))
+    elif polish_s > 0:
+        steps.append(("sweep", opts.model, True, instance.euclidean, threads))
+    todo = [step for step in steps if step not in _WARM]
+    for done, step in enumerate(todo, 1):
+        _warm_step(*step)
+        _WARM.add(step)
+        if progress is not None:
+            progress(done, len(todo))
+    if method == "halo":  # the network's trace for this task count (once per process)
+        from halo_vrp.traced import warm_up as warm_trace
+
+        warm_trace(opts.model, instance.num_tasks)
+
+
+def _warm_step(method: str, model: str, polish: bool, euclidean: bool, threads: int) -> None:
+    """A tiny solve with ``method`` (then the polish) on ``threads`` threads, on coordinates or
+    on a matrix: numba compiles or loads each kernel on first use, per thread count (the router
+    has a serial kernel and a parallel one, ``halo_vrp.threads``) and per cost form."""
     from dataclasses import replace
 
     from halo_vrp.generate import generate
 
     tiny = generate(6, 2, seed=0, name="warm-up")
-    if matrix:
+    if not euclidean:
         tiny = replace(tiny, costs=tiny.travel_matrix())
-    for threads in sorted({1, solve_threads(SERIAL_BELOW_TASKS)}):
-        with pools(threads):
-            _run(
-                tiny, method, SolveOptions(model=model, time_limit_s=0.01), 0.01 if polish else 0.0
-            )
+    with pools(threads):
+        solution = METHODS[method](tiny, SolveOptions(model=model, time_limit_s=0.01))
+        if polish:  # by iterations: a clock could stop it before its search loop compiles
+            from halo_vrp.baselines import polish as run_polish
+
+            run_polish(solution, time_limit_s=None, max_iterations=5)
 
 
 def solve(
@@ -174,11 +207,7 @@ def solve(
             f"(methods for them: {', '.join(ASYMMETRIC_METHODS)}, without polish)"
         )
     opts = SolveOptions(**options)
-    _warm_up(method, opts.model, polish_s > 0, not instance.euclidean)
-    if method == "halo":  # the network's trace for this task count (once per process)
-        from halo_vrp.traced import warm_up
-
-        warm_up(opts.model, instance.num_tasks)
+    warm_up(instance, method, polish_s=polish_s, **options)
     with pools(solve_threads(instance.num_tasks, opts.threads)):
         start = time.perf_counter()
         solution = _run(instance, method, opts, polish_s)
