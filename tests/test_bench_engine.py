@@ -108,6 +108,7 @@ def two_raylets():
                 os.environ[k] = v
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_ray_bench_on_two_raylets_gives_the_local_rows(two_raylets, tmp_path):
     ray = ["--engine", "ray", "--address", two_raylets]
     for args, name in ((ONLINE, "online.csv"), (OFFLINE, "paper.csv")):
@@ -131,6 +132,7 @@ def _kill_one_running(name: str, stop: threading.Event, killed: list[int]) -> No
         time.sleep(0.01)
 
 
+@pytest.mark.slow  # a Ray cluster
 def test_ray_bench_survives_a_killed_worker(two_raylets, tmp_path):
     # runs of about a second each (the OR-Tools horizon re-solves at every completion), so
     # the kill lands in one

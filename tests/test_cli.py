@@ -141,6 +141,7 @@ def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
     assert exc.value.code != 0 and "must be at least 0" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a simulated mission and a GIF
 @pytest.mark.parametrize("policy", ["halo", "oracle"])
 def test_simulate_policies_and_gif(tmp_path, policy):
     out, gif = tmp_path / "r.json", tmp_path / "run.gif"
@@ -151,6 +152,7 @@ def test_simulate_policies_and_gif(tmp_path, policy):
     assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
 
 
+@pytest.mark.slow  # a bench of missions
 def test_bench_online_smoke(tmp_path):
     args = ["bench", "online", "--fleets", "2x6", "--seeds", "1", "--no-tau", "--no-faults"]
     args += ["--policies", "halo,own-route", "--jobs", "1", "--output-dir", str(tmp_path)]
@@ -188,6 +190,7 @@ def test_bench_online_smoke(tmp_path):
     assert own_s == "" and float(halo_s) == pytest.approx(want[0], abs=1.0)
 
 
+@pytest.mark.slow  # a bench of missions
 def test_bench_online_resumes_a_killed_run(tmp_path, capsys):
     args = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-tau", "--no-faults"]
     args += ["--policies", "greedy", "--jobs", "1", "--output-dir"]

@@ -70,6 +70,7 @@ def _rank(rank: int, world: int, init: str, out: str) -> None:
         tdist.destroy_process_group()
 
 
+@pytest.mark.slow  # torchrun processes
 def test_two_gloo_ranks_checkpoint_and_resume_exactly(tmp_path):
     init = f"file://{tmp_path / 'rendezvous'}"
     tmp.spawn(_rank, args=(2, init, str(tmp_path)), nprocs=2, join=True)
@@ -91,6 +92,7 @@ def test_two_gloo_ranks_checkpoint_and_resume_exactly(tmp_path):
     assert not _same_weights(single, full / "final.pt")
 
 
+@pytest.mark.slow  # torchrun processes
 def test_torchrun_runs_the_command_line(tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2"]

@@ -85,7 +85,7 @@ def test_road_graph_one_way_streets_make_asymmetric_costs(tmp_path):
     inst, _ = map_instance(read_road(tmp_path / "ring.graphml"), 3, 1, depot=(0, 0))
     assert not inst.symmetric
     assert inst.costs[0, 1] == 1.0 and inst.costs[1, 0] == 3.0  # around the ring
-    assert solve(inst).makespan() == pytest.approx(4.0)  # ortools, the only fit
+    assert solve(inst, time_limit_s=0.5).makespan() == pytest.approx(4.0)  # ortools, the one fit
 
 
 def test_a_map_in_pieces_is_refused():
