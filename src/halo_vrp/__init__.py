@@ -1,15 +1,29 @@
 """halo-vrp: min-max multi-robot routing, offline and online, with the HALO allocator.
 
-The learned parts (``halo_vrp.model``, ``halo_vrp.policy``, ``halo_vrp.train``) import torch
-and are left out of this namespace so that the classical path starts quickly.
+``read`` and ``solve`` load on first use (numba and the readers take a while to import), and
+the learned parts (``halo_vrp.model``, ``halo_vrp.policy``, ``halo_vrp.train``) import torch
+and are left out of this namespace, so that ``halo --help`` and the classical path start quickly.
 """
+
+from importlib import import_module
 
 from halo_vrp.errors import HaloError
 from halo_vrp.generate import generate
 from halo_vrp.instance import Instance
-from halo_vrp.io import read
 from halo_vrp.solution import Solution
-from halo_vrp.solve import solve
 
+_LAZY = {"read": "halo_vrp.io", "solve": "halo_vrp.solve"}
 __all__ = ["HaloError", "Instance", "Solution", "generate", "read", "solve"]
 __version__ = "0.2.0"  # the one place the version is written (pyproject reads it)
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(_LAZY[name]), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])

@@ -10,10 +10,16 @@ and unpacks only two of TSPLIB's nine matrix layouts. The definitions here are T
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import eigh
-from scipy.spatial.distance import cdist
 
 from halo_vrp.errors import HaloError
+
+
+def cdist(a: np.ndarray, b: np.ndarray, metric: str = "euclidean") -> np.ndarray:
+    """``scipy.spatial.distance.cdist``, imported when first needed (scipy loads slowly, and a
+    float ``EUC_2D`` file needs no matrix)."""
+    from scipy.spatial.distance import cdist as scipy_cdist
+
+    return scipy_cdist(a, b, metric)
 
 
 def _nint(x: np.ndarray) -> np.ndarray:
@@ -135,6 +141,8 @@ def embed(costs: np.ndarray) -> np.ndarray:
     costs; it is exact when the costs are Euclidean and a fair picture otherwise. An
     asymmetric matrix is embedded by its symmetric part.
     """
+    from scipy.linalg import eigh
+
     n = len(costs)
     if n < 3:
         return np.column_stack([costs[0] if n else np.zeros(0), np.zeros(n)])

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from halo_vrp.errors import HaloError
 
@@ -230,6 +229,8 @@ class Instance:
         """
         if self.costs is not None:
             return self.costs
+        from scipy.spatial.distance import cdist  # scipy loads slowly; most solves never come here
+
         pts = np.concatenate([self.depots, self.tasks])
         return cdist(pts, pts)
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from halo_vrp.instance import Instance
@@ -211,6 +210,8 @@ def _capacitated(cost: np.ndarray, caps: np.ndarray) -> np.ndarray:
     """
     n = len(cost)
     if n <= _LSA_MAX_TASKS:
+        from scipy.optimize import linear_sum_assignment  # heavy to import: only here
+
         slots = np.repeat(np.arange(cost.shape[1]), caps)
         rows, cols = linear_sum_assignment(cost[:, slots])
         assign = np.empty(n, np.int64)
