@@ -474,3 +474,16 @@ def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
         simulate(cfg, OwnRoute())
     monkeypatch.setattr(world, "available_bytes", lambda: 100 * need)
     assert simulate(cfg, OwnRoute()).complete
+
+
+def test_package_names_are_the_functions_after_their_modules_load():
+    import importlib
+
+    import halo_vrp
+    import halo_vrp.baselines
+    import halo_vrp.online
+
+    for package, name in ((halo_vrp, "solve"), (halo_vrp.online, "simulate"),
+                          (halo_vrp.baselines, "polish")):  # fmt: skip
+        importlib.import_module(f"{package.__name__}.{name}")
+        assert callable(getattr(package, name)), (package.__name__, name)

@@ -1,8 +1,9 @@
 """halo-vrp: min-max multi-robot routing, offline and online, with the HALO allocator.
 
-``read`` and ``solve`` load on first use (numba and the readers take a while to import), and
-the learned parts (``halo_vrp.model``, ``halo_vrp.policy``, ``halo_vrp.train``) import torch
-and are left out of this namespace, so that ``halo --help`` and the classical path start quickly.
+``read`` loads on first use (the readers take a while to import; ``solve`` cannot wait: it is
+also the name of its module), and the learned parts (``halo_vrp.model``, ``halo_vrp.policy``,
+``halo_vrp.train``) import torch and are left out of this namespace, so that the classical
+path starts quickly.
 """
 
 from importlib import import_module
@@ -11,8 +12,9 @@ from halo_vrp.errors import HaloError
 from halo_vrp.generate import generate
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
+from halo_vrp.solve import solve
 
-_LAZY = {"read": "halo_vrp.io", "solve": "halo_vrp.solve"}
+_LAZY = {"read": "halo_vrp.io"}
 __all__ = ["HaloError", "Instance", "Solution", "generate", "read", "solve"]
 __version__ = "0.2.0"  # the one place the version is written (pyproject reads it)
 

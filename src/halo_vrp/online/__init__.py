@@ -6,6 +6,10 @@ choices) imports neither torch nor OR-Tools.
 
 from importlib import import_module
 
+# a function named as its module must be bound now: once anything imports the module, the
+# package's attribute of that name would be the module
+from halo_vrp.online.simulate import simulate as simulate
+
 # name -> the module that holds it
 _EXPORTS = {
     "CBBA": "halo_vrp.online.cbba",
@@ -27,10 +31,9 @@ _EXPORTS = {
     "SimResult": "halo_vrp.online.result",
     "Trace": "halo_vrp.online.result",
     "Scenario": "halo_vrp.online.scenario",
-    "simulate": "halo_vrp.online.simulate",
     "World": "halo_vrp.online.world",
 }
-__all__ = sorted(_EXPORTS)
+__all__ = sorted([*_EXPORTS, "simulate"])
 
 
 def __getattr__(name: str):
