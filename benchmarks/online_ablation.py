@@ -1,9 +1,11 @@
 """What the network adds online: the same policy with the network's prior, with its learned part
 zeroed, and with the sweep's prior, beside the central references, on the same scenarios.
 
-Run ``python benchmarks/online_ablation.py [--seeds 20] [--jobs 2] [--quick]``; it writes
-``benchmarks/results/online_ablation/ablation.{md,csv}``. Rows, every one on the scenarios of
-the same seeds (10 robots, 100 tasks, ``tau`` 0.05, ``r`` 0.3):
+Run ``python benchmarks/online_ablation.py [--seeds 20] [--large-seeds 5] [--jobs 2] [--quick]``;
+it writes ``benchmarks/results/online_ablation/ablation.{md,csv}``. Rows, every one on the
+scenarios of the same seeds (``tau`` 0.05, ``r`` 0.3; 10 robots and 100 tasks at hidden 0 and
+0.5, 100 robots and 1,000 tasks at hidden 0, where the central ``polish-rh`` is left out: it
+takes minutes a run there):
 
 - ``halo``: the roster prior built by the shipped ``default`` network (greedy, then the prior's
   fixed polish), joint plans among robots that know alike;
@@ -32,7 +34,6 @@ from tqdm import tqdm
 from halo_vrp.bench.provenance import header
 from halo_vrp.model import halo_model, save_model
 
-HIDDEN = (0.0, 0.5)
 ROWS = ("halo", "halo, zeroed", "roster", "polish-rh", "oracle")
 
 
@@ -50,11 +51,11 @@ def zeroed_weights(path: Path) -> Path:
 
 
 def _run(job: tuple) -> dict:
-    row, hidden, seed, zeroed = job
+    row, (m, n, hidden), seed, zeroed = job
     from halo_vrp.online import HaloOnline, SimConfig, simulate
     from halo_vrp.online.oracle import oracle_result
 
-    cfg = SimConfig(10, 100, hidden=hidden, seed=seed)
+    cfg = SimConfig(m, n, hidden=hidden, seed=seed)
     if row == "oracle":
         result = oracle_result(cfg)
     else:
@@ -63,6 +64,8 @@ def _run(job: tuple) -> dict:
     assert result.tasks_completed == cfg.num_tasks, (row, hidden, seed)
     return {
         "row": row,
+        "robots": m,
+        "tasks": n,
         "hidden": hidden,
         "seed": seed,
         "completion_time": result.completion_time,
@@ -72,16 +75,27 @@ def _run(job: tuple) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seeds", type=int, default=20, help="seeds at 10 robots")
+    parser.add_argument("--large-seeds", type=int, default=5, help="seeds at 100 robots")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes")
     parser.add_argument("--quick", action="store_true", help="2 seeds")
     out = Path(__file__).parent / "results/online_ablation"
     parser.add_argument("--out", type=Path, default=out)
     args = parser.parse_args()
     seeds = 2 if args.quick else args.seeds
+    large = 0 if args.quick else args.large_seeds
     command = shlex.join(["python", "benchmarks/online_ablation.py", *sys.argv[1:]])
     zeroed = zeroed_weights(Path(tempfile.mkdtemp()) / "zeroed.pt")
-    jobs = [(r, h, s, zeroed) for h in HIDDEN for s in range(seeds) for r in ROWS]
+    cells = [((10, 100, 0.0), seeds), ((10, 100, 0.5), seeds), ((100, 1000, 0.0), large)]
+    cells = [(cell, k) for cell, k in cells if k > 0]
+    jobs = [
+        (r, cell, s, zeroed)
+        for cell, k in cells
+        for s in range(k)
+        for r in ROWS
+        if not (r == "polish-rh" and cell[0] > 10)
+    ]
+    jobs.sort(key=lambda job: -job[1][1])  # the long runs first, so the workers end together
     with ProcessPoolExecutor(args.jobs) as pool:
         records = list(tqdm(pool.map(_run, jobs), total=len(jobs), desc="runs", unit="run"))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -94,23 +108,28 @@ def main() -> None:
         "",
         *header(command),
         "",
-        f"10 robots, 100 tasks, `tau` 0.05, `r` 0.3, {seeds} seeds. Cells: mean completion time"
-        " / makespan, then each over `polish-rh`'s.",
+        "`tau` 0.05, `r` 0.3. Cells: mean completion time / makespan; then each over"
+        " `polish-rh`'s, or at 100 robots over the oracle's.",
         "",
-        "| hidden | " + " | ".join(ROWS) + " |",
-        "|---|" + "---|" * len(ROWS),
+        "| robots | tasks | hidden | seeds | " + " | ".join(ROWS) + " |",
+        "|---|---|---|---|" + "---|" * len(ROWS),
     ]
-    for h in HIDDEN:
-        mean = {
-            r: [np.mean([x[k] for x in records if x["row"] == r and x["hidden"] == h])
-                for k in ("completion_time", "makespan")]
+    for (m, n, h), k in cells:
+        here = [x for x in records if (x["robots"], x["tasks"], x["hidden"]) == (m, n, h)]
+        mean = {}
+        for r in ROWS:
+            mine = [x for x in here if x["row"] == r]
+            if mine:
+                mean[r] = [
+                    np.mean([x[key] for x in mine]) for key in ("completion_time", "makespan")
+                ]
+        ref = mean.get("polish-rh", mean["oracle"])
+        cells_md = [
+            f"{c:.3f} / {s:.3f} ({c / ref[0]:.3f}x / {s / ref[1]:.3f}x)" if r in mean else "-"
             for r in ROWS
-        }  # fmt: skip
-        ref = mean["polish-rh"]
-        cells = [
-            f"{c:.3f} / {m:.3f} ({c / ref[0]:.3f}x / {m / ref[1]:.3f}x)" for c, m in mean.values()
+            for c, s in [mean.get(r, (0.0, 0.0))]
         ]
-        lines.append(f"| {h:g} | " + " | ".join(cells) + " |")
+        lines.append(f"| {m} | {n} | {h:g} | {k} | " + " | ".join(cells_md) + " |")
     (args.out / "ablation.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

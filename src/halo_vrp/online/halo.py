@@ -271,8 +271,9 @@ class HaloOnline(Policy):
     def joint_plan(
         self, view: RobotView, group: np.ndarray, positions: np.ndarray
     ) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The consensus group's pool (indices into the view's tasks: those its members hold or
-        a crashed robot held, ascending) and its joint routes (``g`` arrays of indices into the
+        """The consensus group's pool (indices into the view's tasks its members hold,
+        ascending; a crashed robot's tasks are left to members whose own work is done, as alone)
+        and its joint routes (``g`` arrays of indices into the
         view's tasks, in visiting order), computed as every member computes them.
 
         A member's route starts from its current plan (a heard one's as it sent it, the ego
@@ -283,7 +284,7 @@ class HaloOnline(Policy):
         """
         m = len(view.roster)
         holder = self.holders(view)
-        pool = np.flatnonzero(_member(holder, group, m) | _member(holder, view.crashed, m))
+        pool = np.flatnonzero(_member(holder, group, m))
         ids = view.task_ids[pool]
         memory = view.memory if view.memory is not None else {}
         last = memory.get("joint")
