@@ -543,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
     p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
     p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
-    p.add_argument("--policy", choices=SIM_POLICIES, default="halo", help=describe_policies())
+    p.add_argument("--policy", choices=SIM_POLICIES, default="roster", help=describe_policies())
     p.add_argument("--message-loss", type=_unit_float, default=0.0)
     p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
     p.add_argument("--seed", type=int, default=0)

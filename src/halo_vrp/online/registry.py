@@ -79,12 +79,12 @@ def _polish_rh() -> Policy:
 ENTRIES = (
     PolicyEntry(
         "halo",
-        "the network's roster prior, joint plans among robots that know alike",
+        "roster with the roster prior built by the network",
         _halo(),
     ),
     PolicyEntry(
         "roster",
-        "the classical twin of halo: the sweep-built prior, no network",
+        "the default: the sweep-built roster prior, joint plans among robots that know alike",
         _halo(prior="sweep"),
     ),
     PolicyEntry(
