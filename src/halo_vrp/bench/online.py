@@ -77,7 +77,7 @@ def plan_runs(
     hidden=HIDDEN,
     taus=TAUS,
     faults=tuple(FAULTS),
-    tau_policies=("halo", "halo-local", "own-route", "cbba"),
+    tau_policies=("roster", "halo", "halo-local", "own-route", "cbba"),
 ) -> list[Run]:
     """Every run of the three tables; the ``tau`` and fault tables use (10, 100), hidden 0."""
     runs = [
