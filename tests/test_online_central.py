@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from halo_vrp.baselines import ortools_routes
+from halo_vrp.baselines.polish import complete_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online import OwnRoute, Scenario, SimConfig, simulate
@@ -100,9 +101,13 @@ def test_polish_rh_solve_polishes_and_keeps_fixed_routes():
         Solution(Instance(tasks, depots, 4, starts=starts), routes).validate()  # each task once
         return out, Solution(Instance(tasks, depots, 4, starts=starts), routes).makespan()
 
-    (inserted, m0), (polished, m1) = solve(0), solve(500)
-    assert inserted[9].tolist() == polished[9].tolist() == ids[10:12].tolist()
-    assert m1 <= m0 + 1e-9 and m1 < m0  # the insertion alone is far from min-max
+    inst = Instance(tasks, depots, 4, starts=starts)
+    initial = [[0, 1, 2], [5, 4], [], [10, 11]]  # the plans in local numbering
+    inserted = complete_routes(inst, initial, keep={3})
+    m0 = Solution(inst, inserted).makespan()
+    (descended, _), (polished, m1) = solve(0), solve(500)
+    assert descended[9].tolist() == polished[9].tolist() == ids[10:12].tolist()
+    assert m1 < m0  # the insertion alone is far from min-max
 
 
 def test_polish_rh_rejects_bad_iterations():

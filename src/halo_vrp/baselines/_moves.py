@@ -88,19 +88,26 @@ def refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r):
 
 
 @njit(cache=True, inline="always")
-def accepts(old_a, old_b, new_a, new_b):
+def accepts(old_a, old_b, new_a, new_b, top):
     """Gain of a two-route move, or a value <= 0 when the pair-lexicographic rule refuses it.
 
-    A move that shortens the longer route always has a positive gain, even when the pair's
-    total grows by more than twice as much (a task sent to an idle robot far away, or to a
-    fast one): it ranks after every move whose blend of the two is positive.
+    A move that shortens the longer route of the pair is ranked by the blend
+    ``2 * (max shortened) + total saved``. One whose blend is negative (a task sent to an idle
+    robot far away, or to a fast one) is accepted only when the pair holds the makespan route,
+    of time ``top``, and then ranks after every positive blend. Pass ``top = inf`` to refuse
+    those: in the iterated search they lengthen the pair for a lower makespan that the next
+    perturbation undoes, and make each step about twice as slow.
     """
     om = max(old_a, old_b)
     nm = max(new_a, new_b)
     saved = old_a + old_b - new_a - new_b
     if nm < om - EPS:
         blend = 2.0 * (om - nm) + saved
-        return blend + EPS if blend > 0 else EPS * (1.0 + (om - nm) / (om + EPS))
+        if blend > 0:
+            return blend + EPS
+        if om >= top - EPS:
+            return EPS * (1.0 + (om - nm) / (om + EPS))
+        return -1.0
     if nm <= om and saved > EPS:
         return saved
     return -1.0
@@ -114,17 +121,20 @@ def _copy_back(seq, r, buf, n):
 
 @njit(cache=True)
 def inter_task(
-    u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties, buf, buf2
-):
+    u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties, buf, buf2,
+    push,
+):  # fmt: skip
     """Apply the best improving move taking task ``u`` to another route; return it or -1.
 
     Candidates: relocate the segment of 1-3 tasks starting at ``u`` next to one of ``u``'s
     ``k`` nearest tasks ``v`` in another route (both sides, both orientations) or into an empty
     route; swap ``u`` with ``v`` or a neighbour of ``v``; 2-opt* joining ``u`` and ``v`` (tails
     exchanged, each route keeping its own end depot). Travel is summed first, then turned
-    into each route's time.
+    into each route's time. ``push``: also accept moves that lower the makespan at any cost
+    of total time (``accepts``).
     """
     svc = cost[4]
+    top = length.max() if push else np.inf
     a = route_of[u]
     pu = pos[u]
     sa = size[a]
@@ -176,7 +186,7 @@ def inter_task(
                     else:
                         nb = base + dist(cost, x, last) + dist(cost, u, y)
                     nb = route_time(cost, b, nb, scum[b, sb] + moved)
-                    gain = accepts(la, lb, na, nb)
+                    gain = accepts(la, lb, na, nb, top)
                     if gain > best:
                         best = gain
                         kind = 0
@@ -200,7 +210,7 @@ def inter_task(
             na = route_time(cost, a, na + dist(cost, w, an), scum[a, sa] - svc[u] + svc[w])
             nb = cum[b, sb + 1] - dist(cost, bp, w) - dist(cost, w, bn) + dist(cost, bp, u)
             nb = route_time(cost, b, nb + dist(cost, u, bn), scum[b, sb] - svc[w] + svc[u])
-            gain = accepts(la, lb, na, nb)
+            gain = accepts(la, lb, na, nb, top)
             if gain > best:
                 best = gain
                 kind = 1
@@ -219,7 +229,7 @@ def inter_task(
             else:
                 nb = cum[b, pv - 1] + dist(cost, x, eb)
             nb = route_time(cost, b, nb, scum[b, pv - 1] + scum[a, sa] - scum[a, pu])
-        gain = accepts(la, lb, na, nb)
+        gain = accepts(la, lb, na, nb, top)
         if gain > best:
             best = gain
             kind = 2
@@ -237,7 +247,7 @@ def inter_task(
             else:
                 na = cum[a, pu - 1] + dist(cost, x, ea)
             na = route_time(cost, a, na, scum[a, pu - 1] + scum[b, sb] - scum[b, pv])
-        gain = accepts(la, lb, na, nb)
+        gain = accepts(la, lb, na, nb, top)
         if gain > best:
             best = gain
             kind = 3
@@ -372,9 +382,13 @@ def _reverse(seq, r, i, j):
         j -= 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _or_opt(r, i, j, cost, seq, size, buf):
-    """Move the segment of 1-3 tasks starting at position ``i`` next to position ``j``."""
+    """Move the segment of 1-3 tasks starting at position ``i`` next to position ``j``.
+
+    Inlined: it runs once per candidate pair, and a call with the cost tuple costs about as
+    much as its arithmetic (a polish step at 1,173 tasks: 1.85 s inlined, 2.2 s called).
+    """
     s = size[r]
     for ln in range(1, 4):
         kend = i + ln - 1
@@ -452,9 +466,11 @@ def empty_routes(size):
 
 @njit(cache=True)
 def local_search(
-    cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
-):
-    """Descend with inter-route and intra-route moves from the tasks flagged in ``active``.
+    cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
+    push,
+):  # fmt: skip
+    """Descend with inter-route and intra-route moves from the tasks flagged in ``active``
+    (``push``: see ``inter_task``).
 
     Routes flagged in ``touched`` are first brought to an intra-route optimum; every route a move
     changes gets its tasks flagged again, so the search ends with no active task.
@@ -486,7 +502,7 @@ def local_search(
             a = route_of[u]
             b = inter_task(
                 u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties,
-                buf, buf2,
+                buf, buf2, push,
             )  # fmt: skip
             if b < 0:
                 active[u] = False

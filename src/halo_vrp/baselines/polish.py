@@ -146,7 +146,7 @@ def _ils(
                 for p in range(1, size[r] + 1):
                     active[seq[r, p]] = True
         local_search(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active,
-                     rng, buf, buf2)  # fmt: skip
+                     rng, buf, buf2, False)  # fmt: skip
         val = _value(length)
         ms = length.max()
         tot = length.sum()
@@ -246,8 +246,9 @@ def polish(
     buf2 = np.empty(n + 2, np.int64)
     active = np.ones(n, np.bool_)
     local_search(
-        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2
-    )
+        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
+        False,
+    )  # fmt: skip
 
     best_seq, best_size, best_len = seq.copy(), size.copy(), length.copy()
     if m > 1 and (max_iterations is None or max_iterations > 0):
@@ -282,7 +283,17 @@ def polish(
                 chunk = int(max(1, min(10_000, time_limit_s / 50 / per_iter)))
             else:
                 chunk = 1000
-    routes = [best_seq[r, 1 : best_size[r] + 1].copy() for r in range(m)]
+    # A last descent from the best state also takes the moves that lower the makespan at any
+    # cost of total time (to an idle or a fast robot), which the iterated search refuses.
+    seq[:], size[:] = best_seq, best_size
+    for r in range(m):
+        refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
+    active[:] = True
+    local_search(
+        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
+        True,
+    )  # fmt: skip
+    routes = [seq[r, 1 : size[r] + 1].copy() for r in range(m)]
     result = _relabel(solution, routes, t_start)
     result.validate()
     if result.makespan() > solution.makespan():
