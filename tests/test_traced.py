@@ -38,3 +38,24 @@ def test_turns_of_one_graph_are_the_network_under_each_turn():
         assert turned.shape == (turns, n, m)
         assert torch.equal(turned, batched)
         assert torch.equal(traced, turned)
+
+
+def test_a_size_solved_again_runs_the_trace_with_the_same_answer(monkeypatch):
+    import sys
+    from collections import Counter
+
+    import halo_vrp.policy as policy
+    from halo_vrp import generate, solve
+
+    calls, original = [], policy.allocate
+
+    def spy(*args, scores=None, **kw):
+        calls.append(scores is not None)
+        return original(*args, scores=scores, **kw)
+
+    monkeypatch.setattr(policy, "allocate", spy)  # solve imports it at each call
+    monkeypatch.setattr(sys.modules["halo_vrp.solve"], "_HALO_SOLVES", Counter())
+    inst = generate(37, 3, seed=4)
+    first, second = solve(inst, "halo"), solve(inst, "halo")
+    assert calls[-2:] == [False, True]  # eager first, then the trace
+    assert [r.tolist() for r in first.routes] == [r.tolist() for r in second.routes]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -78,11 +79,23 @@ def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
     return solve_lkh(instance, time_limit_s=opts.time_limit_s, seed=opts.seed)
 
 
+# halo solves so far in this process, per (model, task count). The first of a count runs the
+# network eagerly: its trace (``halo_vrp.traced``) takes about a second to build and saves
+# 2-3 ms per solve of 100 tasks (about 30 ms at 1,000), so it pays only over many solves;
+# from the second on, ``warm_up`` builds it before the clock and the solves run it.
+_HALO_SOLVES: Counter[tuple[str, int]] = Counter()
+
+
+def _traces(instance: Instance, opts: SolveOptions) -> bool:
+    return _HALO_SOLVES[(opts.model, instance.num_tasks)] > 0
+
+
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
     from halo_vrp.model import halo_model
     from halo_vrp.policy import LOAD_ROUNDS, allocate
     from halo_vrp.traced import traced_scores
 
+    traced = traced_scores(opts.model, instance.num_tasks) if _traces(instance, opts) else None
     return allocate(
         halo_model(opts.model),
         instance,
@@ -90,7 +103,7 @@ def _halo(instance: Instance, opts: SolveOptions) -> Solution:
         samples=opts.samples,
         seed=opts.seed,
         load_rounds=LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds,
-        scores=traced_scores(opts.model, instance.num_tasks),
+        scores=traced,
     )
 
 
@@ -137,9 +150,10 @@ def warm_up(
     runs, once per process, so that no clock counts them (``solve`` calls it too).
 
     From numba's cache this takes about a second; the first use after an install compiles
-    the kernels, about a minute. ``progress(done, total)`` is called after each of the steps
-    (the method's construction, then the polish), for a progress bar. OR-Tools and LKH have
-    nothing to warm but the network's trace for ``halo``.
+    the kernels, about a minute. For ``halo`` it also builds the network's trace once this
+    process has solved an instance of this task count (``_HALO_SOLVES``).
+    ``progress(done, total)`` is called after each of the steps (the method's construction,
+    then the polish), for a progress bar. OR-Tools and LKH have nothing to warm.
     """
     method = default_method(instance) if method is None else method
     opts = SolveOptions(**options)
@@ -157,7 +171,7 @@ def warm_up(
         _WARM.add(step)
         if progress is not None:
             progress(done, len(todo))
-    if method == "halo":  # the network's trace for this task count (once per process)
+    if method == "halo" and _traces(instance, opts):  # the trace, from the second solve on
         from halo_vrp.traced import warm_up as warm_trace
 
         warm_trace(opts.model, instance.num_tasks)
@@ -213,6 +227,8 @@ def solve(
         solution = _run(instance, method, opts, polish_s)
         solution.validate()
         elapsed = time.perf_counter() - start
+    if method == "halo":
+        _HALO_SOLVES[(opts.model, instance.num_tasks)] += 1
     name = solution.method or method
     if polish_s > 0:
         name = f"{name}+polish"
