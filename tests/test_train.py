@@ -87,7 +87,7 @@ def test_cli_baselines_and_recipes_are_the_trainers():
 def test_recipes_are_the_shipped_training_runs():
     default = TrainConfig.named("default")
     assert (default.steps, default.robots_choices, default.single_random) == (28000, (5, 10), 0.5)
-    assert (default.lr, default.lr_final, default.baseline) == (1e-3, 0.1, "instance")
+    assert (default.lr, default.lr_final_fraction, default.baseline) == (1e-3, 0.1, "instance")
     paper = TrainConfig.named("paper")
     assert (paper.batch_size * paper.samples, paper.lr, paper.baseline) == (512, 1e-4, "batch")
     assert TrainConfig.named("online").init == "online-base"

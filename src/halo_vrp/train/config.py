@@ -31,9 +31,9 @@ class TrainConfig:
         Instances per step and sampled allocations per instance (``B x K`` routed per step).
     num_tasks, num_robots
         Training instance size (the paper: 100 and 10).
-    lr, lr_final, grad_clip
-        Adam learning rate, decayed linearly to ``lr * lr_final`` at the last step (1: constant);
-        gradient-norm clipping (0: none).
+    lr, lr_final_fraction, grad_clip
+        Adam learning rate; the rate at the last step as a fraction of ``lr``, reached by a
+        linear decay (1: constant); gradient-norm clipping (0: none).
     baseline
         REINFORCE baseline, ``instance`` or ``batch`` (``halo_vrp.train.reinforce``).
     single_random
@@ -65,7 +65,7 @@ class TrainConfig:
     num_tasks: int = 100
     num_robots: int = 10
     lr: float = 1e-3
-    lr_final: float = 1.0
+    lr_final_fraction: float = 1.0
     grad_clip: float = 1.0
     baseline: str = "instance"
     single_random: float = 0.0
@@ -89,8 +89,8 @@ class TrainConfig:
             raise HaloError(f"unknown baseline {self.baseline!r}; choose from {BASELINES}")
         if self.baseline == "instance" and self.samples < 2:
             raise HaloError("the instance baseline needs samples >= 2")
-        if not 0 < self.lr_final <= 1:
-            raise HaloError("lr_final must lie in (0, 1]")
+        if not 0 < self.lr_final_fraction <= 1:
+            raise HaloError("lr_final_fraction must lie in (0, 1]")
         if self.lr <= 0 or self.grad_clip < 0 or self.threads < 1:
             raise HaloError("lr must be positive; grad_clip >= 0; threads >= 1")
         _ = self.schedule  # validates single_random
@@ -151,7 +151,7 @@ RECIPES = {
         model="default",
         steps=28000,
         lr=1e-3,
-        lr_final=0.1,
+        lr_final_fraction=0.1,
         robots_choices=(5, 10),
         single_random=0.5,
     ),
@@ -162,13 +162,13 @@ RECIPES = {
     ),
     # the online weights: the default architecture with equal-count anchors trained offline
     # ("online-base"), then fine-tuned on the online planner's local views
-    "online-base": TrainConfig(model="online", steps=14000, lr=1e-3, lr_final=0.1),
+    "online-base": TrainConfig(model="online", steps=14000, lr=1e-3, lr_final_fraction=0.1),
     "online": TrainConfig(
         model="online",
         instances="local-views",
         steps=12000,
         lr=3e-4,
-        lr_final=0.1,
+        lr_final_fraction=0.1,
         init="online-base",
     ),
 }

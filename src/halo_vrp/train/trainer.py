@@ -126,7 +126,7 @@ def train_step(
     loss = reinforce_loss(log_prob, cost, cfg.baseline)
     frac = (step - 1) / max(1, cfg.steps - 1)
     for group in optimizer.param_groups:  # stateless schedule: resumes exactly
-        group["lr"] = cfg.lr * (1 - (1 - cfg.lr_final) * frac)
+        group["lr"] = cfg.lr * (1 - (1 - cfg.lr_final_fraction) * frac)
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
     if cfg.grad_clip > 0:
