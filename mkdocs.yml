@@ -37,9 +37,9 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
-  - pymdownx.snippets:
-      base_path: ["."]
-      check_paths: true
+
+extra_css:
+  - stylesheets/extra.css
 
 hooks:
   - docs/hooks.py
