@@ -337,3 +337,27 @@ def test_a_crashed_robot_in_sight_is_silent():
     view = world._view(0, np.ones(10, dtype=bool), heard=[])
     assert not world.alive[1]
     assert view.silent_positions.tolist() == [[0.6, 0.5]]  # robot 2 is out of sight
+
+
+def test_a_robot_helps_a_holder_whose_route_is_longer_than_its_own_plus_the_detour():
+    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    # robot 1 holds every task: one 0.22 from robot 0, the others far around the square
+    tasks = np.array(
+        [[0.55, 0.65], [0.9, 0.1], [0.1, 0.9], [0.8, 0.5], [0.5, 0.95], [0.95, 0.3], [0.3, 0.95]]
+    )
+    view = _view(
+        position=np.array([0.45, 0.45]),
+        depot=roster[0],
+        task_ids=np.arange(7),
+        task_positions=tasks,
+        roster=roster,
+        num_tasks=100,  # a task spacing of 0.1: the margin is 0.5, the idle reach 0.1
+        claims=np.ones(7, np.int64),
+    )
+    assert HaloOnline(prior="sweep").plan(view).tolist() == [0]
+    assert len(HaloOnline(prior="sweep", help_margin=0).plan(view)) == 0
+    # with only that task, robot 1's route (0.86) is no longer than robot 0's detour (0.94)
+    alone = replace(
+        view, task_ids=np.arange(1), task_positions=tasks[:1], claims=np.ones(1, np.int64)
+    )
+    assert len(HaloOnline(prior="sweep").plan(alone)) == 0

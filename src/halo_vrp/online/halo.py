@@ -15,11 +15,14 @@ stays together and nothing new joins its pool, the joint plan stands.
 Alone, a robot routes the tasks it holds (position -> share -> depot), plus others' tasks that
 lie on its way (cheapest insertion under ``on_the_way``). It explores only its own part and
 waits at its depot with nothing to do (without the beacon, at the centre of the square, where
-waiting robots meet and pool what they saw). It takes another robot's task only when its own
-share is empty and that holder is overdue (``patience`` times the owner's expected route length
-has passed) or believed crashed, or, with nothing else it may take, when the task is within
-``idle_reach`` mean task spacings of it; it explores the others' parts only after ``patience``
-times the longest expected route (a crashed robot's part at once). That is how the tasks of a
+waiting robots meet and pool what they saw). It takes other robots' tasks in three cases: from
+the realised load, a task in sight from the end of a holder's route (over the tasks it knows
+that holder holds) that is longer than its own plus the detour by ``help_margin`` task
+spacings (``HaloOnline._help``); with its own share empty, the tasks of a holder that is
+overdue (``patience`` times the owner's expected route length has passed) or believed crashed;
+and, with nothing else it may take, the tasks within ``idle_reach`` mean task spacings of it.
+It explores the others' parts only after ``patience`` times the longest expected route (a
+crashed robot's part at once). That is how the tasks of a
 crashed robot, or of an owner that never learns of them, get done. ``roster`` is the same with
 the sweep-built prior, so the network's part stays visible.
 
@@ -91,6 +94,11 @@ def _cheapest_insertion(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     return out
 
 
+def _path_length(path: np.ndarray) -> float:
+    """Length of the polyline ``path``, shape ``(L, 2)``."""
+    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
 PRIORS = ("halo", "sweep")
 
 
@@ -122,6 +130,10 @@ class HaloOnline(Policy):
         With a prior: polish iterations of a joint plan, ``joint_per_task`` per task of the
         group's pool, at least 20 and at most ``joint_max`` (at (10, 100) with ``tau`` 0.5, 4
         per task kept the completion time of 200 iterations at half the polish time).
+    help_margin
+        With a prior: planning alone, a robot takes a task in sight from a holder whose route
+        is longer than its own plus the detour by more than this many mean task spacings
+        (``_help``); 0 turns it off.
     router
         Routes the ego robot's share when it plans alone; the numba router without kicks by
         default (replans are frequent and small).
@@ -134,6 +146,7 @@ class HaloOnline(Policy):
     idle_reach: float = 1.0
     joint_per_task: float = 4.0
     joint_max: int = 200
+    help_margin: float = 5.0
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
     _joint_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -143,6 +156,8 @@ class HaloOnline(Policy):
             raise HaloError(f"unknown roster prior {self.prior!r}; choose {known} or a model file")
         if not self.patience > 0:
             raise HaloError(f"patience must be positive, got {self.patience}")
+        if self.help_margin < 0:
+            raise HaloError(f"help_margin must be non-negative, got {self.help_margin}")
         if self.joint_per_task < 0 or self.joint_max < 0:
             raise HaloError("joint polish iterations must be non-negative")
 
@@ -348,6 +363,14 @@ class HaloOnline(Policy):
                 return view.task_ids[self._route(view, rest)] if len(rest) else rest
             if view.memory is not None:
                 view.memory.pop("joint", None)  # a joint plan stands only while planned jointly
+        route = self._alone(view)
+        if self.prior is not None and self.help_margin > 0:
+            route = self._help(view, route)
+        return view.task_ids[route]
+
+    def _alone(self, view: RobotView) -> np.ndarray:
+        """The route of a robot planning alone, indices into the view's tasks (class
+        docstring), before it helps."""
         mine = self.share(view)
         if len(mine) == 0 and self.prior is None:  # idle: help with everything it knows
             mine = np.arange(len(view.task_ids))
@@ -356,7 +379,7 @@ class HaloOnline(Policy):
             spacing = 1 / math.sqrt(max(view.num_tasks, 1))
             near = np.hypot(*(view.task_positions - view.position).T) < self.idle_reach * spacing
             if near.any():  # routed without the tasks-on-the-way step below
-                return view.task_ids[self._route(view, np.flatnonzero(near))]
+                return self._route(view, np.flatnonzero(near))
         if len(mine) == 0:
             return np.zeros(0, dtype=np.int64)
         route = self._route(view, mine)
@@ -373,4 +396,48 @@ class HaloOnline(Policy):
             extra = rest[cost < self.on_the_way / math.sqrt(max(view.num_tasks, 1))]
             if len(extra):
                 route = self._route(view, np.concatenate([mine, extra]))
-        return view.task_ids[route]
+        return route
+
+    def _help(self, view: RobotView, route: np.ndarray) -> np.ndarray:
+        """``route`` (indices into the view's tasks) with the tasks in sight it takes from
+        more loaded holders, re-routed.
+
+        A holder's load is its route over the tasks the ego robot knows it holds, from where the
+        ego robot sees it (else from its depot) to its depot. The ego robot takes the last task
+        of that route that it sees while its own route plus the detour stays ``help_margin``
+        mean task spacings shorter than what the holder has left without it. The holder, not
+        knowing, may still head there; it drops the task once it sees it done.
+        """
+        holder = self.holders(view)
+        near = np.hypot(*(view.task_positions - view.position).T) < view.obs_radius
+        free = near & (holder != view.robot) & ~_member(holder, view.crashed, len(view.roster))
+        free[route] = False
+        if not free.any():
+            return route
+        where = dict(zip(view.silent_ids.tolist(), view.silent_positions, strict=True))
+        where.update(zip(view.neighbour_ids.tolist(), view.neighbour_positions, strict=True))
+        margin = self.help_margin / math.sqrt(max(view.num_tasks, 1))
+        pts = view.task_positions
+        for j in np.unique(holder[free]).tolist():
+            theirs = np.flatnonzero(holder == j)
+            theirs = theirs[~np.isin(theirs, route)]
+            start, home = where.get(j, view.roster[j]), view.roster[j]
+            while len(theirs):
+                order, _ = self.router.route(
+                    start[None], home[None], pts[theirs][None], np.array([len(theirs)])
+                )
+                ordered = theirs[order[0, : len(theirs)]]
+                tail = ordered[free[ordered]]
+                if len(tail) == 0:
+                    break
+                task = tail[-1]
+                path = np.concatenate([view.position[None], pts[route], view.depot[None]])
+                detour = _cheapest_insertion(pts[[task]], path)[0]
+                mine = _path_length(path) if len(route) else 0.0
+                left = _path_length(np.concatenate([start[None], pts[ordered], home[None]]))
+                if mine + detour + margin >= left:
+                    break
+                route = self._route(view, np.append(route, task))
+                free[task] = False
+                theirs = theirs[theirs != task]
+        return route
