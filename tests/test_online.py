@@ -257,6 +257,32 @@ def test_cbba_past_awards_stand_unless_it_has_nothing():
     assert sorted(CBBA().plan(held).tolist()) == [3, 4, 5]
 
 
+def test_cbba_heads_on_to_the_task_it_was_heading_to():
+    from halo_vrp.online.cbba import CBBA
+
+    # alone at (0.5, 0.5), home at (0.1, 0.5): the bundle visits the nearer task 4 first,
+    # unless the robot was heading to 5
+    view = RobotView(
+        time=1.0,
+        robot=0,
+        position=np.array([0.5, 0.5]),
+        depot=np.array([0.1, 0.5]),
+        task_ids=np.array([4, 5]),
+        task_positions=np.array([[0.55, 0.5], [0.2, 0.5]]),
+    )
+    assert CBBA().plan(view).tolist() == [4, 5]
+    assert CBBA().plan(replace(view, plan=np.array([5, 4]))).tolist() == [5, 4]
+    assert CBBA().plan(replace(view, plan=np.array([9]))).tolist() == [4, 5]  # 9 is done
+
+
+@pytest.mark.slow  # a whole mission
+def test_cbba_at_the_edge_of_radio_range_completes():
+    # robots' bundles alternated step by step here, and one swung between two plans until the
+    # time limit
+    cfg = SimConfig(10, 100, hidden=0.0, comm_radius=0.3, obs_radius=0.3, seed=6)
+    assert simulate(cfg, "cbba").tasks_completed == 100
+
+
 def test_cbba_runs_in_the_simulator():
     r = simulate(SimConfig(6, 30, hidden=0.5, comm_radius=0.3, message_loss=0.3, seed=1), "cbba")
     assert r.complete and r.tasks_completed == 30

@@ -223,6 +223,11 @@ class CBBA(Policy):
         robots at the edge of each other's radio range can trade the same tasks forever: each
         contact gives a task to one, each parting, re-auctioned alone, to the other, which
         walks them back into contact (measured: a run that never ended, every task done).
+
+    A robot heads on to the task it was heading to while that task stays in its bundle: the
+    bundles of robots at the edge of each other's range can alternate step by step, and
+    with them the bundle's first task (at (10, 100), `tau` 0.3, seed 6, a robot swung between
+    two plans 0.05 from four of its tasks until the run's time limit).
     """
 
     sticky: bool = True
@@ -231,6 +236,10 @@ class CBBA(Policy):
     stateless: ClassVar[bool] = True
 
     def plan(self, view: RobotView) -> np.ndarray:
+        return _heading_on(view, view.task_ids[self._rows(view)])
+
+    def _rows(self, view: RobotView) -> np.ndarray:
+        """The ego robot's bundle, indices into the view's tasks in visiting order."""
         if self.sticky and view.claims is not None:
             group = np.concatenate([[view.robot], view.neighbour_ids])
             outside = (view.claims >= 0) & ~np.isin(view.claims, group)
@@ -238,8 +247,8 @@ class CBBA(Policy):
                 rows = np.flatnonzero(~outside)
                 mine = rows[self._bundle(view, rows)] if len(rows) else rows
                 if len(mine):
-                    return view.task_ids[mine]
-        return view.task_ids[self._bundle(view, np.arange(len(view.task_ids)))]
+                    return mine
+        return self._bundle(view, np.arange(len(view.task_ids)))
 
     def _bundle(self, view: RobotView, rows: np.ndarray) -> np.ndarray:
         """The ego robot's bundle from the auction over the view's tasks ``rows``, as indices
@@ -251,3 +260,13 @@ class CBBA(Policy):
         links[1:, 1:] = view.neighbour_links
         paths = auction(starts, ends, view.task_positions[rows], links)
         return np.array(paths[0], dtype=np.int64)
+
+
+def _heading_on(view: RobotView, plan: np.ndarray) -> np.ndarray:
+    """``plan`` (task ids) with the task the robot was heading to first, if it holds it."""
+    if len(view.plan) == 0 or len(plan) < 2 or plan[0] == view.plan[0]:
+        return plan
+    here = np.flatnonzero(plan == view.plan[0])
+    if len(here) == 0:
+        return plan
+    return np.concatenate([plan[here], np.delete(plan, here)])
