@@ -46,6 +46,7 @@ import numpy as np
 
 from halo_vrp import traced
 from halo_vrp.errors import HaloError
+from halo_vrp.instance import route_length
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
 from halo_vrp.online.joint import joint_routes, sees_square
 from halo_vrp.online.network import group_split
@@ -92,11 +93,6 @@ def _cheapest_insertion(points: np.ndarray, path: np.ndarray) -> np.ndarray:
             best = min(best, c)
         out[j] = best
     return out
-
-
-def _path_length(path: np.ndarray) -> float:
-    """Length of the polyline ``path``, shape ``(L, 2)``."""
-    return float(np.hypot(*np.diff(path, axis=0).T).sum())
 
 
 PRIORS = ("halo", "sweep")
@@ -433,8 +429,8 @@ class HaloOnline(Policy):
                 task = tail[-1]
                 path = np.concatenate([view.position[None], pts[route], view.depot[None]])
                 detour = _cheapest_insertion(pts[[task]], path)[0]
-                mine = _path_length(path) if len(route) else 0.0
-                left = _path_length(np.concatenate([start[None], pts[ordered], home[None]]))
+                mine = route_length(view.position, view.depot, pts[route])
+                left = route_length(start, home, pts[ordered])
                 if mine + detour + margin >= left:
                     break
                 route = self._route(view, np.append(route, task))
