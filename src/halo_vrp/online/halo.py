@@ -114,6 +114,9 @@ class HaloOnline(Policy):
     patience
         With a prior: an owner is overdue after ``patience`` times its expected route length,
         and a robot explores beyond its own part after ``patience`` times the longest one.
+        Help from the realised load (``help_margin``) and crash reports cover what waiting
+        covered before: at (100, 1000), 5 seeds, 4 gave a makespan of 0.470 against 0.627
+        at 1.3 (oracle 0.382), robots no longer scattering to explore.
     on_the_way
         With a prior: the robot also takes tasks held by others whose cheapest insertion into
         its route costs less than this many mean task spacings ``1 / sqrt(N)`` (they lie on
@@ -137,7 +140,7 @@ class HaloOnline(Policy):
 
     prior: str | None = "halo"
     weights: str = "online"
-    patience: float = 1.3
+    patience: float = 4.0
     on_the_way: float = 0.5
     idle_reach: float = 1.0
     joint_per_task: float = 4.0
