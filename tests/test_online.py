@@ -323,7 +323,7 @@ def _outcome_fields(outcome):
 
 @pytest.mark.parametrize("policy", ["greedy", "own-route", "cbba", "halo"])
 def test_forked_worlds_match_separate_runs(policy):
-    from halo_vrp.online.simulate import _run_forked
+    from halo_vrp.online.simulator import _run_forked
     from halo_vrp.online.world import Scenario, World
 
     for cfg in (
@@ -509,7 +509,8 @@ def test_package_names_are_the_functions_after_their_modules_load():
     import halo_vrp.baselines
     import halo_vrp.online
 
-    for package, name in ((halo_vrp, "solve"), (halo_vrp.online, "simulate"),
-                          (halo_vrp.baselines, "polish")):  # fmt: skip
-        importlib.import_module(f"{package.__name__}.{name}")
+    for package, name, module in ((halo_vrp, "solve", "solve"),
+                                  (halo_vrp.online, "simulate", "simulator"),
+                                  (halo_vrp.baselines, "polish", "polish")):  # fmt: skip
+        importlib.import_module(f"{package.__name__}.{module}")
         assert callable(getattr(package, name)), (package.__name__, name)

@@ -3,20 +3,12 @@ import pytest
 import torch
 
 from halo_vrp import generate
+from halo_vrp.decode import LOAD_DECAY, LOAD_PRICE, load_gains, sample_allocations, turn_shifts
 from halo_vrp.errors import HaloError
 from halo_vrp.graph import build_graph
 from halo_vrp.load_rounds import hull_load
 from halo_vrp.model import HaloNet, ModelConfig, masked_log_softmax
-from halo_vrp.policy import (
-    LOAD_DECAY,
-    LOAD_PRICE,
-    allocate,
-    greedy_lengths,
-    load_feedback,
-    load_gains,
-    log_probs,
-    turn_shifts,
-)
+from halo_vrp.policy import allocate, greedy_lengths, load_feedback, log_probs
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.routing.numba_router import NumbaRouter
 
@@ -63,8 +55,8 @@ def test_turns_decode_the_network_under_turned_anchors():
     tasks, starts, ends = (
         np.repeat(a[None], 4, 0) for a in (inst.tasks, inst.robot_starts, inst.robot_depots)
     )
-    shift = turn_shifts(4)
-    assert torch.allclose(shift, torch.tensor([0.5, 0.75, 0.0, 0.25]))
+    shift = torch.from_numpy(turn_shifts(4))
+    assert torch.equal(shift, torch.tensor([0.5, 0.75, 0.0, 0.25]))
     with torch.inference_mode():
         u = net.scores(build_graph(starts, ends, tasks), shift)
         alone = [
@@ -146,7 +138,16 @@ def test_load_feedback_keeps_the_best_estimated_allocation():
 def test_load_gains_decay():
     gains = load_gains(60)
     assert gains.shape == (60,) and gains[0] == LOAD_PRICE
-    assert torch.allclose(gains[1:] / gains[:-1], torch.full((59,), LOAD_DECAY))
+    assert np.allclose(gains[1:] / gains[:-1], LOAD_DECAY)
+
+
+def test_samples_follow_the_softmax():
+    u = np.log(np.array([[[0.7, 0.2, 0.1], [0.0001, 0.0001, 0.9998]]], np.float32))
+    drawn = sample_allocations(u, 20000, np.random.default_rng(0))  # (1, K, 2)
+    assert drawn.shape == (1, 20000, 2)
+    shares = np.bincount(drawn[0, :, 0], minlength=3) / 20000
+    assert np.allclose(shares, [0.7, 0.2, 0.1], atol=0.01)
+    assert (drawn[0, :, 1] == 2).mean() > 0.99
 
 
 def test_log_probs_options():

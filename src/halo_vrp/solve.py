@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,7 +24,7 @@ class SolveOptions:
         Seeds every random choice; same seed, same solution.
     turns
         HALO: anchor turns decoded, the best routed allocation kept; ``None``: the decoder's
-        default (``halo_vrp.policy.default_turns``: 4, or 1 above 20 robots), 1: greedy
+        default (``halo_vrp.decode.default_turns``: 4, or 1 above 20 robots), 1: greedy
         (one argmax routed once).
     samples
         HALO: allocations sampled from each turn's ``P`` besides its argmax (0: none).
@@ -33,7 +32,7 @@ class SolveOptions:
         HALO weights: a shipped name (``default``, ``paper``, ``online``) or a checkpoint path.
     load_rounds
         HALO: rounds of load feedback before decoding; ``None``: the decoder's default
-        (``halo_vrp.policy.LOAD_ROUNDS``), 0: none.
+        (``halo_vrp.decode.LOAD_ROUNDS``), 0: none.
     threads
         numba and torch threads of the solve; ``None``: one below
         ``halo_vrp.threads.SERIAL_BELOW_TASKS`` tasks, else every core
@@ -79,32 +78,28 @@ def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
     return solve_lkh(instance, time_limit_s=opts.time_limit_s, seed=opts.seed)
 
 
-# halo solves so far in this process, per (model, task count). The first of a count runs the
-# network eagerly: its trace (``halo_vrp.traced``) takes about a second to build and saves
-# 2-3 ms per solve of 100 tasks (about 30 ms at 1,000), so it pays only over many solves;
-# from the second on, ``warm_up`` builds it before the clock and the solves run it.
-_HALO_SOLVES: Counter[tuple[str, int]] = Counter()
+def _exported(num_tasks: int, model: str):
+    """The ONNX export that runs ``model`` on ``num_tasks`` tasks without torch, or ``None``
+    (a checkpoint, or fewer tasks than the export holds)."""
+    from halo_vrp.exported import exported_network
 
-
-def _traces(instance: Instance, opts: SolveOptions) -> bool:
-    return _HALO_SOLVES[(opts.model, instance.num_tasks)] > 0
+    net = exported_network(model)
+    return net if net is not None and num_tasks >= net.min_tasks else None
 
 
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.model import halo_model
-    from halo_vrp.policy import LOAD_ROUNDS, allocate
-    from halo_vrp.traced import traced_scores
+    from halo_vrp.decode import LOAD_ROUNDS, decode
 
-    traced = traced_scores(opts.model, instance.num_tasks) if _traces(instance, opts) else None
-    return allocate(
-        halo_model(opts.model),
-        instance,
-        turns=opts.turns,
-        samples=opts.samples,
-        seed=opts.seed,
-        load_rounds=LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds,
-        scores=traced,
-    )
+    rounds = LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds
+    kw = dict(turns=opts.turns, samples=opts.samples, seed=opts.seed, load_rounds=rounds)
+    net = _exported(instance.num_tasks, opts.model)
+    if net is not None:
+        return decode(instance, net.scores, anchored=net.symmetry != "none", **kw)
+    # a checkpoint, or fewer tasks than the export holds: the torch network
+    from halo_vrp.model import halo_model
+    from halo_vrp.policy import allocate
+
+    return allocate(halo_model(opts.model), instance, **kw)
 
 
 METHODS: dict[str, Callable[[Instance, SolveOptions], Solution]] = {
@@ -150,42 +145,42 @@ def warm_up(
     runs, once per process, so that no clock counts them (``solve`` calls it too).
 
     From numba's cache this takes about a second; the first use after an install compiles
-    the kernels, about a minute. For ``halo`` it also builds the network's trace once this
-    process has solved an instance of this task count (``_HALO_SOLVES``).
+    the kernels, about a minute.
     ``progress(done, total)`` is called after each of the steps (the method's construction,
     then the polish), for a progress bar. OR-Tools and LKH have nothing to warm.
     """
     method = default_method(instance) if method is None else method
     opts = SolveOptions(**options)
     threads = solve_threads(instance.num_tasks, opts.threads)
+    # the warm-up instance runs the network where the instance will: export or torch
+    size = 6 if method == "halo" and _exported(instance.num_tasks, opts.model) is None else 16
     steps = []
     if method not in ("ortools", "lkh"):
-        steps.append((method, opts.model, False, instance.euclidean, threads))
+        steps.append((method, opts.model, False, instance.euclidean, threads, size))
         if polish_s > 0:
-            steps.append((method, opts.model, True, instance.euclidean, threads))
+            steps.append((method, opts.model, True, instance.euclidean, threads, size))
     elif polish_s > 0:
-        steps.append(("sweep", opts.model, True, instance.euclidean, threads))
+        steps.append(("sweep", opts.model, True, instance.euclidean, threads, size))
     todo = [step for step in steps if step not in _WARM]
     for done, step in enumerate(todo, 1):
         _warm_step(*step)
         _WARM.add(step)
         if progress is not None:
             progress(done, len(todo))
-    if method == "halo" and _traces(instance, opts):  # the trace, from the second solve on
-        from halo_vrp.traced import warm_up as warm_trace
-
-        warm_trace(opts.model, instance.num_tasks)
 
 
-def _warm_step(method: str, model: str, polish: bool, euclidean: bool, threads: int) -> None:
-    """A tiny solve with ``method`` (then the polish) on ``threads`` threads, on coordinates or
-    on a matrix: numba compiles or loads each kernel on first use, per thread count (the router
-    has a serial kernel and a parallel one, ``halo_vrp.threads``) and per cost form."""
+def _warm_step(
+    method: str, model: str, polish: bool, euclidean: bool, threads: int, tasks: int
+) -> None:
+    """A solve of ``tasks`` tasks with ``method`` (then the polish) on ``threads`` threads, on
+    coordinates or on a matrix: numba compiles or loads each kernel on first use, per thread
+    count (the router has a serial kernel and a parallel one, ``halo_vrp.threads``) and per
+    cost form."""
     from dataclasses import replace
 
     from halo_vrp.generate import generate
 
-    tiny = generate(6, 2, seed=0, name="warm-up")
+    tiny = generate(tasks, 2, seed=0, name="warm-up")
     if not euclidean:
         tiny = replace(tiny, costs=tiny.travel_matrix())
     with pools(threads):
@@ -227,8 +222,6 @@ def solve(
         solution = _run(instance, method, opts, polish_s)
         solution.validate()
         elapsed = time.perf_counter() - start
-    if method == "halo":
-        _HALO_SOLVES[(opts.model, instance.num_tasks)] += 1
     name = solution.method or method
     if polish_s > 0:
         name = f"{name}+polish"

@@ -11,7 +11,7 @@ with two threads). Larger solves route big batches, which the pools do speed up 
 1,000 tasks: 147 ms on one thread, 98 ms on two), so they keep them.
 
 Online, every replan is small and each robot routes one problem at a time, so a simulation
-runs on one thread throughout (``halo_vrp.online.simulate``).
+runs on one thread throughout (``halo_vrp.online.simulator``).
 """
 
 from __future__ import annotations

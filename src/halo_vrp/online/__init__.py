@@ -1,14 +1,10 @@
 """The online, decentralised setting: a partially observable multi-depot simulator and policies.
 
 The names below load on first use, so reading the policy registry (the command line's
-choices) imports neither torch nor OR-Tools.
+choices) imports neither torch, OR-Tools nor the simulator.
 """
 
 from importlib import import_module
-
-# a function named as its module must be bound now: once anything imports the module, the
-# package's attribute of that name would be the module
-from halo_vrp.online.simulate import simulate as simulate
 
 # name -> the module that holds it
 _EXPORTS = {
@@ -31,9 +27,10 @@ _EXPORTS = {
     "SimResult": "halo_vrp.online.result",
     "Trace": "halo_vrp.online.result",
     "Scenario": "halo_vrp.online.scenario",
+    "simulate": "halo_vrp.online.simulator",
     "World": "halo_vrp.online.world",
 }
-__all__ = sorted([*_EXPORTS, "simulate"])
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name: str):

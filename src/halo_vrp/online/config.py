@@ -37,7 +37,7 @@ class SimConfig:
     beacon
         Whether the "mission complete" beacon exists in the world whose trace and per-run
         statistics are reported (both mission ends are always simulated; see
-        ``halo_vrp.online.simulate``).
+        ``halo_vrp.online.simulator``).
     max_time
         Safety stop: a world still running at this time ends, flagged ``"max_time"``.
     seed

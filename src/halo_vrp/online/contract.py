@@ -155,7 +155,7 @@ class Policy:
         """Whether plans depend only on the view (no state kept between calls).
 
         Then the simulator may run the two mission endings' shared prefix once and fork the
-        world (``halo_vrp.online.simulate``); a policy that keeps state sees both worlds'
+        world (``halo_vrp.online.simulator``); a policy that keeps state sees both worlds'
         calls, in order. ``False`` unless a subclass knows better.
         """
         return False

@@ -90,7 +90,7 @@ def _clean(value: float) -> float | None:
 
 @dataclass
 class Outcome:
-    """What one world measured; ``halo_vrp.online.simulate`` turns two into a result."""
+    """What one world measured; ``halo_vrp.online.simulator`` turns two into a result."""
 
     end_time: float
     completion_time: float

@@ -53,7 +53,7 @@ def knowledge_bytes(m: int, n: int, cells: int) -> int:
 
     Per robot and task: ``known``, ``known_done``, ``planned_for`` (1 byte each), ``done_t``,
     ``claim_by``, ``claim_t`` (8 each); per robot pair 25 bytes, per robot and cell 8. A run
-    holds the world, a fork of it (``halo_vrp.online.simulate``) and a step's copy of the
+    holds the world, a fork of it (``halo_vrp.online.simulator``) and a step's copy of the
     senders' rows (``deliver``): three times that.
     """
     return 3 * (27 * m * n + 25 * m * m + 8 * m * cells)

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
 from halo_vrp.errors import HaloError
 from halo_vrp.routing.batch import check_batch, path_lengths
@@ -27,6 +26,9 @@ def _solve_one(pts: np.ndarray, closed: bool, time_limit_s: float, gls: bool) ->
     dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
     matrix = np.rint(dist * (_RESOLUTION / span)).astype(np.int64)
     end = 0 if closed else c + 1
+    # OR-Tools takes 0.07 s to import: only when this router runs
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
     manager = pywrapcp.RoutingIndexManager(len(nodes), 1, [0], [end])
     model = pywrapcp.RoutingModel(manager)
     model.SetArcCostEvaluatorOfAllVehicles(model.RegisterTransitMatrix(matrix.tolist()))
