@@ -10,7 +10,8 @@ fails the tests. Scores agree with torch's to about 1e-4.
 The graph holds for any robot count and turn count and for ``min_tasks`` tasks or more; below,
 the graph builder's ``min(knn, n - 1)`` edges per task take another branch, and those small
 instances run the torch network (``halo_vrp.solve``). Writing an export needs torch, ``onnx``
-and ``onnxscript`` (the ``export`` extra, part of ``dev``): ``python -m halo_vrp.exported [NAME ...]``.
+and ``onnxscript`` (the ``export`` extra, part of ``dev``):
+``python -m halo_vrp.exported [NAME ...]``.
 """
 
 from __future__ import annotations
