@@ -69,6 +69,15 @@ def test_polish_improves_a_poor_solution():
     assert polished.makespan() < 0.7 * poor.makespan()
 
 
+def test_polish_under_a_clock_it_does_not_reach_makes_the_same_moves():
+    # under a time limit the descents run one pass at a time between clock readings
+    start = solve_sweep(generate(120, 5, seed=3))
+    free = polish(start, time_limit_s=None, max_iterations=40, seed=2)
+    timed = polish(start, time_limit_s=1e6, max_iterations=40, seed=2)
+    assert [r.tolist() for r in free.routes] == [r.tolist() for r in timed.routes]
+    assert free.makespan() < start.makespan()
+
+
 def test_polish_leaves_its_input_alone():
     start = solve_sweep(CASES["centre"])
     before = [r.copy() for r in start.routes]

@@ -467,13 +467,15 @@ def empty_routes(size):
 @njit(cache=True)
 def local_search(
     cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
-    push,
+    push, passes,
 ):  # fmt: skip
     """Descend with inter-route and intra-route moves from the tasks flagged in ``active``
-    (``push``: see ``inter_task``).
+    (``push``: see ``inter_task``) for at most ``passes`` passes over them; ``True`` when no
+    task is left active (a local optimum).
 
     Routes flagged in ``touched`` are first brought to an intra-route optimum; every route a move
-    changes gets its tasks flagged again, so the search ends with no active task.
+    changes gets its tasks flagged again, so a search run to its end leaves no active task, and
+    a call with the ``active`` an earlier one left goes on where it stopped.
     """
     m = len(size)
     n_tasks = len(route_of)
@@ -482,14 +484,14 @@ def local_search(
             intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf)
     order = np.empty(n_tasks, np.int64)
     empties = empty_routes(size)
-    while True:
+    for _ in range(passes):
         cnt = 0
         for t in range(n_tasks):
             if active[t]:
                 order[cnt] = t
                 cnt += 1
         if cnt == 0:
-            return
+            return True
         for i in range(cnt - 1, 0, -1):  # shuffle so that no task order is favoured
             j = randint(rng, i + 1)
             tmp = order[i]
@@ -515,3 +517,4 @@ def local_search(
                     active[seq[r, p]] = True
             if len(empties) > 0 or size[a] == 0 or size[b] == 0:
                 empties = empty_routes(size)
+    return not active.any()

@@ -146,7 +146,7 @@ def _ils(
                 for p in range(1, size[r] + 1):
                     active[seq[r, p]] = True
         local_search(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active,
-                     rng, buf, buf2, False)  # fmt: skip
+                     rng, buf, buf2, False, 1 << 62)  # fmt: skip
         val = _value(length)
         ms = length.max()
         tot = length.sum()
@@ -193,8 +193,9 @@ def polish(
     solution
         Any valid solution; it is not modified.
     time_limit_s
-        Wall-time budget of the whole call (``None``: no limit). The first descent always runs
-        to its end, even past the budget; the iterated search stops within about a 50th of it.
+        Wall-time budget of the whole call (``None``: no limit). The iterated search stops
+        within about a 50th of it, and the descents start no pass over their tasks past it,
+        but for the last descent's first.
     seed
         Seeds the move order and the perturbations.
     max_iterations
@@ -245,10 +246,23 @@ def polish(
     buf = np.empty(n + 2, np.int64)
     buf2 = np.empty(n + 2, np.int64)
     active = np.ones(n, np.bool_)
-    local_search(
-        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
-        False,
-    )  # fmt: skip
+
+    def descend(push: bool, first_pass_free: bool) -> None:
+        # Under a time limit, one pass over the active tasks at a time with the clock read in
+        # between (numba code cannot read it): the first descent of a large instance outlasts
+        # a small budget. A descent that finishes makes the same passes either way.
+        passes = 1 if time_limit_s is not None else 1 << 62
+        free = first_pass_free
+        while free or time_limit_s is None or time.perf_counter() - t_start < time_limit_s:
+            free = False
+            if local_search(
+                cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng,
+                buf, buf2, push, passes,
+            ):  # fmt: skip
+                return
+            touched[:] = False  # its routes are at their intra-route optimum already
+
+    descend(False, first_pass_free=False)
 
     best_seq, best_size, best_len = seq.copy(), size.copy(), length.copy()
     if m > 1 and (max_iterations is None or max_iterations > 0):
@@ -284,15 +298,13 @@ def polish(
             else:
                 chunk = 1000
     # A last descent from the best state also takes the moves that lower the makespan at any
-    # cost of total time (to an idle or a fast robot), which the iterated search refuses.
+    # cost of total time (to an idle or a fast robot), which the iterated search refuses: its
+    # first pass runs even when the budget is spent, since those moves matter most with speeds.
     seq[:], size[:] = best_seq, best_size
     for r in range(m):
         refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
     active[:] = True
-    local_search(
-        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
-        True,
-    )  # fmt: skip
+    descend(True, first_pass_free=True)
     routes = [seq[r, 1 : size[r] + 1].copy() for r in range(m)]
     result = _relabel(solution, routes, t_start)
     result.validate()
