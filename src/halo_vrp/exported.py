@@ -36,7 +36,7 @@ class ExportedNetwork:
 
     Attributes
     ----------
-    session
+    runner
         The ``onnxruntime.InferenceSession`` (one intra-op thread: a 100-task decode's scores
         take about 2 ms, and the result does not depend on the machine's cores).
     min_tasks
@@ -47,7 +47,7 @@ class ExportedNetwork:
         SHA-256 of the ``.pt`` file it was exported from.
     """
 
-    session: object
+    runner: object
     min_tasks: int
     symmetry: str
     source_sha256: str
@@ -59,7 +59,7 @@ class ExportedNetwork:
             name: np.ascontiguousarray(a, np.float32)
             for name, a in zip(INPUTS, (starts, ends, tasks, shift), strict=True)
         }
-        return self.session.run(None, feed)[0]
+        return self.runner.run(None, feed)[0]
 
 
 def _weights(name: str, suffix: str) -> Path | None:
@@ -85,9 +85,9 @@ def exported_network(name: str) -> ExportedNetwork | None:
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
     options.log_severity_level = 3  # its warnings are about graph rewrites, not results
-    session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    meta = session.get_modelmeta().custom_metadata_map
-    return ExportedNetwork(session, int(meta["min_tasks"]), meta["symmetry"], meta["source_sha256"])
+    runner = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    meta = runner.get_modelmeta().custom_metadata_map
+    return ExportedNetwork(runner, int(meta["min_tasks"]), meta["symmetry"], meta["source_sha256"])
 
 
 def export(name: str, out: Path | None = None) -> Path:
