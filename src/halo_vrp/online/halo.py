@@ -148,6 +148,10 @@ class HaloOnline(Policy):
     help_margin: float = 5.0
     router: Router = field(default_factory=lambda: NumbaRouter(kicks=0))
     _joint_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    # routes of others' loads that ``_help`` priced this step, keyed by holder, its place and
+    # its task ids: robots near one holder price the same load (``_help``)
+    _load_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _prior_kept: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.prior is not None and self.prior not in PRIORS and not Path(self.prior).is_file():
@@ -236,21 +240,33 @@ class HaloOnline(Policy):
 
     def holders(self, view: RobotView) -> np.ndarray:
         """Each known task's holder, shape ``(k,)``: its claim, else its owner in the prior."""
-        holder = roster_prior(view.roster, view.num_tasks, self.prior).owners(view.task_positions)
+        holder = self._roster_prior(view).owners(view.task_positions)
         if view.claims is None:
             return holder
         return np.where(view.claims >= 0, view.claims, holder)
 
-    def share(self, view: RobotView) -> np.ndarray:
-        """Indices into ``view.task_ids`` the ego robot takes alone, shape ``(j,)``, ascending.
+    def _roster_prior(self, view: RobotView):
+        """``roster_prior`` of the view's roster, kept while the roster array is the same
+        object (it is, within a run): hashing the depots at every call was a visible share of
+        a large run."""
+        kept = self._prior_kept.get("prior")
+        if kept is None or kept[0] is not view.roster or kept[1] != view.num_tasks:
+            kept = (view.roster, view.num_tasks,
+                    roster_prior(view.roster, view.num_tasks, self.prior))  # fmt: skip
+            self._prior_kept["prior"] = kept
+        return kept[2]
+
+    def share(self, view: RobotView, holder: np.ndarray | None = None) -> np.ndarray:
+        """Indices into ``view.task_ids`` the ego robot takes alone, shape ``(j,)``, ascending;
+        ``holder``: ``holders(view)`` where the caller has it.
 
         With a prior: the tasks it holds, else those whose holder is overdue or crashed.
         ``halo-local``: the network's share of its local subgraph, less what a nearer silent
         robot sees.
         """
         if self.prior is not None:
-            prior = roster_prior(view.roster, view.num_tasks, self.prior)
-            holder = self.holders(view)
+            prior = self._roster_prior(view)
+            holder = self.holders(view) if holder is None else holder
             own = holder == view.robot
             if own.any():
                 return np.flatnonzero(own)
@@ -283,12 +299,17 @@ class HaloOnline(Policy):
         return ids[keep][order], np.asarray(pos, dtype=np.float64).reshape(-1, 2)[keep][order]
 
     def joint_plan(
-        self, view: RobotView, group: np.ndarray, positions: np.ndarray
+        self,
+        view: RobotView,
+        group: np.ndarray,
+        positions: np.ndarray,
+        holder: np.ndarray | None = None,
     ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The consensus group's pool (indices into the view's tasks its members hold,
         ascending; a crashed robot's tasks are left to members whose own work is done, as alone)
         and its joint routes (``g`` arrays of indices into the
-        view's tasks, in visiting order), computed as every member computes them.
+        view's tasks, in visiting order), computed as every member computes them; ``holder``:
+        ``holders(view)`` where the caller has it.
 
         A member's route starts from its current plan (a heard one's as it sent it, the ego
         robot's own; one only seen from the joint plan the group made at the ego robot's last
@@ -297,7 +318,7 @@ class HaloOnline(Policy):
         pool out again.
         """
         m = len(view.roster)
-        holder = self.holders(view)
+        holder = self.holders(view) if holder is None else holder
         pool = np.flatnonzero(_member(holder, group, m))
         ids = view.task_ids[pool]
         memory = view.memory if view.memory is not None else {}
@@ -346,10 +367,11 @@ class HaloOnline(Policy):
         return mine[order[0, : len(mine)]]
 
     def plan(self, view: RobotView) -> np.ndarray:
+        holder = self.holders(view) if self.prior is not None else None
         if self.prior is not None:
             group, positions = self.consensus_group(view)
             if len(group) > 1:
-                pool, routes = self.joint_plan(view, group, positions)
+                pool, routes = self.joint_plan(view, group, positions, holder)
                 if view.memory is not None:
                     plans = [tuple(view.task_ids[r].tolist()) for r in routes]
                     view.memory["joint"] = (group, plans)
@@ -357,20 +379,20 @@ class HaloOnline(Policy):
                 if len(mine):
                     return view.task_ids[mine]
                 # nothing for me in the group: what is free outside it
-                rest = np.setdiff1d(self.share(view), pool)
-                rest = rest[self.holders(view)[rest] != view.robot]
+                rest = np.setdiff1d(self.share(view, holder), pool)
+                rest = rest[holder[rest] != view.robot]
                 return view.task_ids[self._route(view, rest)] if len(rest) else rest
             if view.memory is not None:
                 view.memory.pop("joint", None)  # a joint plan stands only while planned jointly
-        route = self._alone(view)
+        route = self._alone(view, holder)
         if self.prior is not None and self.help_margin > 0:
-            route = self._help(view, route)
+            route = self._help(view, route, holder)
         return view.task_ids[route]
 
-    def _alone(self, view: RobotView) -> np.ndarray:
+    def _alone(self, view: RobotView, holder: np.ndarray | None) -> np.ndarray:
         """The route of a robot planning alone, indices into the view's tasks (class
-        docstring), before it helps."""
-        mine = self.share(view)
+        docstring), before it helps; ``holder``: ``holders(view)`` with a prior."""
+        mine = self.share(view, holder)
         if len(mine) == 0 and self.prior is None:  # idle: help with everything it knows
             mine = np.arange(len(view.task_ids))
         if len(mine) == 0 and self.prior is not None and self.idle_reach > 0:
@@ -397,9 +419,9 @@ class HaloOnline(Policy):
                 route = self._route(view, np.concatenate([mine, extra]))
         return route
 
-    def _help(self, view: RobotView, route: np.ndarray) -> np.ndarray:
+    def _help(self, view: RobotView, route: np.ndarray, holder: np.ndarray) -> np.ndarray:
         """``route`` (indices into the view's tasks) with the tasks in sight it takes from
-        more loaded holders, re-routed.
+        more loaded holders, re-routed; ``holder``: ``holders(view)``.
 
         A holder's load is its route over the tasks the ego robot knows it holds, from where the
         ego robot sees it (else from its depot) to its depot. The ego robot takes the last task
@@ -407,7 +429,6 @@ class HaloOnline(Policy):
         mean task spacings shorter than what the holder has left without it. The holder, not
         knowing, may still head there; it drops the task once it sees it done.
         """
-        holder = self.holders(view)
         near = np.hypot(*(view.task_positions - view.position).T) < view.obs_radius
         free = near & (holder != view.robot) & ~_member(holder, view.crashed, len(view.roster))
         free[route] = False
@@ -417,26 +438,57 @@ class HaloOnline(Policy):
         where.update(zip(view.neighbour_ids.tolist(), view.neighbour_positions, strict=True))
         margin = self.help_margin / math.sqrt(max(view.num_tasks, 1))
         pts = view.task_positions
+        in_route = np.zeros(len(pts), dtype=bool)
+        in_route[route] = True
+        path = np.concatenate([view.position[None], pts[route], view.depot[None]])
+        mine = route_length(view.position, view.depot, pts[route])
+        # each holder's tasks, ascending: one stable sort instead of a scan per holder
+        by_holder = np.argsort(holder, kind="stable")
+        bounds = np.searchsorted(holder[by_holder], np.arange(len(view.roster) + 1))
         for j in np.unique(holder[free]).tolist():
-            theirs = np.flatnonzero(holder == j)
-            theirs = theirs[~np.isin(theirs, route)]
-            start, home = where.get(j, view.roster[j]), view.roster[j]
+            theirs = by_holder[bounds[j] : bounds[j + 1]]
+            theirs = theirs[~in_route[theirs]]
+            start = where.get(j, view.roster[j])
             while len(theirs):
-                order, _ = self.router.route(
-                    start[None], home[None], pts[theirs][None], np.array([len(theirs)])
-                )
-                ordered = theirs[order[0, : len(theirs)]]
+                ordered, left = self._load(view, j, start, theirs)
                 tail = ordered[free[ordered]]
                 if len(tail) == 0:
                     break
                 task = tail[-1]
-                path = np.concatenate([view.position[None], pts[route], view.depot[None]])
                 detour = _cheapest_insertion(pts[[task]], path)[0]
-                mine = route_length(view.position, view.depot, pts[route])
-                left = route_length(start, home, pts[ordered])
                 if mine + detour + margin >= left:
                     break
                 route = self._route(view, np.append(route, task))
+                in_route[:] = False
+                in_route[route] = True
+                path = np.concatenate([view.position[None], pts[route], view.depot[None]])
+                mine = route_length(view.position, view.depot, pts[route])
                 free[task] = False
                 theirs = theirs[theirs != task]
         return route
+
+    def _load(
+        self, view: RobotView, j: int, start: np.ndarray, theirs: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """Holder ``j``'s route from ``start`` over ``theirs`` (indices into the view's tasks,
+        ascending) to its depot, in visiting order, and its length.
+
+        Kept for the step when the router is the stateless numba one: robots around one holder
+        price the same load, and these routes were most of a large run's time.
+        """
+        pts, home = view.task_positions, view.roster[j]
+        key = (j, start.tobytes(), view.task_ids[theirs].tobytes())
+        cache = self._load_cache
+        if cache.get("time") != view.time:
+            cache.clear()
+            cache["time"] = view.time
+        hit = cache.get(key)
+        if hit is None:
+            order, _ = self.router.route(
+                start[None], home[None], pts[theirs][None], np.array([len(theirs)])
+            )
+            order = order[0, : len(theirs)]
+            hit = order, route_length(start, home, pts[theirs[order]])
+            if self.stateless:
+                cache[key] = hit
+        return theirs[hit[0]], hit[1]
