@@ -150,6 +150,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
         self.replan_ms: list[float] = []
         self.frames: list[dict] | None = [] if trace else None
         self._tree, self._tree_t = None, None  # _fleet_tree's cache
+        self._sent_memo: dict[int, tuple[tuple, np.ndarray]] = {}  # _sent_ids's, for a step
         self.orders = policy.standing_orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
         self.on_step = None  # called with the time after every step (a progress bar's hook)
@@ -210,7 +211,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
             neighbour_positions=npos,
             neighbour_depots=self.depots[nb],
             neighbour_plans=tuple(
-                _ids(self.plans[s] if central else self.sent_plans[(int(s), i)]) for s in nb
+                _ids(self.plans[s]) if central else self._sent_ids(int(s), i) for s in nb
             ),
             neighbour_links=links,
             silent_ids=quiet,
@@ -226,6 +227,21 @@ class World(Sensing, Radio, Motion, MissionEnd):
             memory=self.memory[i],
         )
 
+    def _sent_ids(self, s: int, i: int) -> np.ndarray:
+        """The plan robot ``s`` sent robot ``i`` this step, as read-only task ids.
+
+        A sender's message holds one plan for all its receivers: converted once a step, not
+        once per receiver's view (a crowd of robots that hear each other made millions of
+        these at (300, 3000)). The memo keeps the plan tuple, so its ``id`` is not reused.
+        """
+        plan = self.sent_plans[(s, i)]
+        kept = self._sent_memo.get(id(plan))
+        if kept is None:
+            ids = _ids(plan)
+            ids.setflags(write=False)
+            kept = self._sent_memo[id(plan)] = (plan, ids)
+        return kept[1]
+
     def decide(self, alive: np.ndarray, heard: list[list[int]]) -> None:
         """Alive robots whose knowledge changed (or whose neighbours' plans did, for a policy
         that uses them, or at a standing orders' wake time) replan; ``heard`` as
@@ -236,6 +252,7 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.known[alive] |= self.status != HIDDEN
             self.known_done[alive] |= self.status == DONE
             self.done_t[alive] = self.done_time
+        self._sent_memo = {}
         outstanding = self.known & ~self.known_done
         elsewhere = self.policy.replans_for_done_elsewhere
         # elsewhere: any change of the outstanding tasks; else a new one (a planned one gone
