@@ -119,19 +119,27 @@ class Radio:
     def deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
         """Message ``e`` takes what robot ``src[e]`` knew before the exchange to ``dst[e]``."""
         head = np.array([p[0] if p else -1 for p in self.plans], dtype=np.int64)
-        # everyone sends what it knew before the exchange: the result is order-free. One copy
-        # of each sender's rows, however many robots it reaches
-        senders, row = np.unique(src, return_inverse=True)
+        plans = {s: tuple(self.plans[s]) for s in np.unique(src).tolist()}
+        for s, d in zip(src.tolist(), dst.tolist(), strict=True):
+            heard[d].append(s)
+            self.sent_plans[(s, d)] = plans[s]
+        # everyone sends what it knew before the exchange, and every merge (union, earliest,
+        # latest, greatest) is order-free: groups in which everyone heard everyone pool what
+        # they knew, and the other messages carry their senders' rows from before
+        groups, within = self._cliques(src, dst)
+        src, dst = src[~within], dst[~within]
+        senders, row = np.unique(src, return_inverse=True)  # one copy of each sender's rows
+        rows = [a[senders] for a in (self.known, self.known_done, self.coverage)]
+        rows += [a[senders] for a in (self.known_crashed, self.claim_by, self.claim_t)]
+        rows.append(self.done_t[senders])
+        for members in groups:
+            self._pool(members, head)
+        if len(src) == 0:
+            return
         news, taken = _exchange(
             row,
             dst,
-            self.known[senders],
-            self.known_done[senders],
-            self.coverage[senders],
-            self.known_crashed[senders],
-            self.claim_by[senders],
-            self.claim_t[senders],
-            self.done_t[senders],
+            *rows,
             self.known,
             self.known_done,
             self.coverage,
@@ -147,7 +155,62 @@ class Radio:
         self.taken += int(taken)
         self.news += int(news.sum())
         self.sweep_start[news > 0] = self.t
-        plans = {s: tuple(self.plans[s]) for s in senders.tolist()}
-        for s, d in zip(src.tolist(), dst.tolist(), strict=True):
-            heard[d].append(s)
-            self.sent_plans[(s, d)] = plans[s]
+
+    def _cliques(self, src: np.ndarray, dst: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        """Groups of three or more robots in which every robot's message reached every other
+        (robot ids ascending), and which messages are within one (shape ``(E,)``, bool).
+
+        A group is the robots of one square cell of diagonal just under ``tau`` (all within
+        radio range of each other) whose messages among them all arrived: the robots waiting
+        together at the rally point.
+        """
+        side = 0.99 * self.config.comm_radius / np.sqrt(2.0)
+        cells = np.floor(self.pos / side).astype(np.int64)
+        cells -= cells.min(axis=0)
+        cell = cells[:, 0] * (cells[:, 1].max() + 1) + cells[:, 1]  # (M,)
+        within = cell[src] == cell[dst]
+        robots = np.unique(np.concatenate([src, dst]))
+        ids, size = np.unique(cell[robots], return_counts=True)
+        sent = np.zeros(len(ids), dtype=np.int64)
+        np.add.at(sent, np.searchsorted(ids, cell[src[within]]), 1)
+        whole = ids[(size >= 3) & (sent == size * (size - 1))]  # distinct ordered pairs: all
+        within &= np.isin(cell[src], whole)
+        return [robots[cell[robots] == c] for c in whole.tolist()], within
+
+    def _pool(self, members: np.ndarray, head: np.ndarray) -> None:
+        """Every member of a group where everyone heard everyone learns what any knew.
+
+        What ``_exchange`` makes of the group's messages, message by message, is the same
+        for every member: the union of their tasks, completions and crashes, the earliest
+        bound on each completion, the latest coverage and the greatest claim. Computed once
+        for the group instead of once per message: robots waiting together at the rally
+        point exchanged hundreds of messages a step, each over every task.
+        """
+        known, done = self.known[members], self.known_done[members]
+        crashed = self.known_crashed[members]
+        all_known, all_done = known.any(axis=0), done.any(axis=0)
+        all_crashed = crashed.any(axis=0)
+        done_t = self.done_t[members]
+        bound = np.where(done, done_t, np.inf).min(axis=0)
+        claim_t, claim_by = self.claim_t[members], self.claim_by[members]
+        latest = claim_t.max(axis=0)
+        by = np.where(claim_t == latest, claim_by, -1).max(axis=0)
+        learns_task = (all_known & ~known).any(axis=1)
+        learns_done = (all_done & ~done).any(axis=1)
+        learns_crash = (all_crashed & ~crashed).any(axis=1)
+        target = head[members]
+        mine = target >= 0
+        fresh = np.zeros(len(members), dtype=bool)
+        fresh[mine] = all_done[target[mine]] & ~done[mine, target[mine]]
+        self.taken += int((fresh & (self.done_by[np.maximum(target, 0)] != members)).sum())
+        self.known[members] = all_known | all_done
+        self.known_done[members] = all_done
+        self.done_t[members] = np.minimum(done_t, bound)
+        self.coverage[members] = self.coverage[members].max(axis=0)
+        self.known_crashed[members] = all_crashed
+        self.crash_t[members[learns_crash]] = self.t
+        self.claim_t[members] = latest
+        self.claim_by[members] = by
+        news = learns_task.astype(np.int64) + learns_done + learns_crash
+        self.news += int(news.sum())
+        self.sweep_start[members[news > 0]] = self.t
