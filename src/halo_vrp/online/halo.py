@@ -151,6 +151,7 @@ class HaloOnline(Policy):
     # routes of others' loads that ``_help`` priced this step, keyed by holder, its place and
     # its task ids: robots near one holder price the same load (``_help``)
     _load_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    # the roster prior of the last roster seen, under the key "prior" (``_roster_prior``)
     _prior_kept: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
