@@ -211,6 +211,8 @@ class Radio:
         self.crash_t[members[learns_crash]] = self.t
         self.claim_t[members] = latest
         self.claim_by[members] = by
+        # one count per kind of news, not per message: only whether a robot learned anything
+        # is read (MissionEnd's idle test, the sweep's restart), and that is the same
         news = learns_task.astype(np.int64) + learns_done + learns_crash
         self.news += int(news.sum())
         self.sweep_start[members[news > 0]] = self.t
