@@ -514,3 +514,32 @@ def test_package_names_are_the_functions_after_their_modules_load():
                                   (halo_vrp.baselines, "polish", "polish")):  # fmt: skip
         importlib.import_module(f"{package.__name__}.{module}")
         assert callable(getattr(package, name)), (package.__name__, name)
+
+
+@pytest.mark.parametrize("elsewhere", [True, False])
+def test_a_task_done_outside_the_plan_replans_only_a_policy_that_asks(elsewhere):
+    from halo_vrp.online import Policy
+    from halo_vrp.online.world import World
+
+    class First(Policy):
+        replans_for_done_elsewhere = elsewhere
+        calls = 0
+
+        def plan(self, view):
+            First.calls += 1
+            return view.task_ids[:1]  # the lowest known outstanding id
+
+    world = World(SimConfig(2, 10, seed=0), First(), beacon=False)
+    alive, heard = np.arange(2), [[], []]
+
+    def learn(new=(), done=()):
+        world.known[0, list(new) + list(done)] = True
+        world.known_done[0, list(done)] = True
+        world.decide(alive, heard)
+        return world.plans[0], First.calls
+
+    assert learn(new=[3, 5, 7]) == ([3], 1)
+    assert learn(done=[5]) == ([3], 2 if elsewhere else 1)  # not in the plan
+    calls = First.calls
+    assert learn(new=[8]) == ([3], calls + 1)  # a new task
+    assert learn(done=[3]) == ([7], calls + 2)  # a task of the plan

@@ -240,6 +240,10 @@ def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_pl
     cfg = SimConfig(8, 60, comm_radius=0.3, seed=4)
     world = World(cfg, HaloOnline(prior="sweep"), beacon=True)
     compared = 0
+
+    def outstanding(plans, done):  # a member that kept its plan still lists what is done since
+        return [tuple(x for x in seq if not done[x]) for seq in plans]
+
     for _ in range(200):
         world.begin_step()
         for i in range(cfg.num_robots):
@@ -251,7 +255,8 @@ def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_pl
                 )
                 if a is not None and b is not None and np.array_equal(a[0], b[0]) and same:
                     compared += 1
-                    assert a[1] == b[1], (world.t, i, j)
+                    done = world.known_done[i]
+                    assert outstanding(a[1], done) == outstanding(b[1], done), (world.t, i, j)
         if world.end_step() is not None:
             break
     assert compared > 0
@@ -361,3 +366,33 @@ def test_a_robot_helps_a_holder_whose_route_is_longer_than_its_own_plus_the_deto
         view, task_ids=np.arange(1), task_positions=tasks[:1], claims=np.ones(1, np.int64)
     )
     assert len(HaloOnline(prior="sweep").plan(alone)) == 0
+
+
+def test_the_replans_news_outside_the_plan_skips_would_mostly_keep_the_plan():
+    """Replays a run: where only tasks outside a robot's plan were done, ``plan`` (run anyway,
+    on a copy of the robot's memory) returns the plan kept in nearly every case; the rest are
+    help and tasks on the way, taken up at the robot's next replan."""
+    import copy
+
+    from halo_vrp.online.world import World
+
+    policy = get_policy("roster")
+    world = World(SimConfig(10, 100, seed=3), policy, beacon=True)
+    decide, kept, skipped = world.decide, 0, 0
+
+    def replaying(alive, heard):
+        nonlocal kept, skipped
+        news = ((world.known & ~world.known_done) != world.planned_for).any(axis=1)
+        before = list(world.plans)
+        decide(alive, heard)
+        outstanding = world.known & ~world.known_done
+        for i in alive.tolist():
+            if news[i] and before[i] and world.plans[i] is before[i]:
+                view = world._view(i, outstanding[i], heard[i])
+                view = replace(view, memory=copy.deepcopy(view.memory))
+                skipped += 1
+                kept += policy.plan(view).tolist() == world.plans[i]
+
+    world.decide = replaying
+    assert world.run().tasks_completed == 100
+    assert skipped > 100 and kept >= 0.85 * skipped

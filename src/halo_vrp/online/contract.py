@@ -139,16 +139,17 @@ class Policy:
     central
         A central planner, not a decentralised one: every robot's view holds every active
         task and every other alive robot as a neighbour, with its current plan.
-    replans_own_completions
-        A robot replans after a task it did itself, like every robot that learns of it does;
-        ``False``: it keeps the rest of its plan, and only others' news makes it replan.
+    replans_for_done_elsewhere
+        A robot replans when it learns that a task outside its plan is done; ``False``: that
+        news leaves its plan as it is, and only a new task, a task of its plan done, a change
+        in what its neighbours sent, or a standing orders' wake time makes it replan.
     """
 
     name: ClassVar[str] = "policy"
     uses_neighbours: ClassVar[bool] = False
     uses_silent: ClassVar[bool] = False
     central: ClassVar[bool] = False
-    replans_own_completions: ClassVar[bool] = False
+    replans_for_done_elsewhere: ClassVar[bool] = True
 
     @property
     def stateless(self) -> bool:

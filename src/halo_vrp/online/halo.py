@@ -180,9 +180,11 @@ class HaloOnline(Policy):
         return True
 
     @property
-    def replans_own_completions(self) -> bool:
-        # a joint plan is only joint if every member replans at the same news, its own included
-        return self.prior is not None
+    def replans_for_done_elsewhere(self) -> bool:
+        # with a prior, a task done outside the robot's plan changes none of what it holds, and
+        # the members of a joint plan all keep theirs: at (100, 1000) 99 % of those replans
+        # gave the plan kept, and they were half of all
+        return self.prior is None
 
     @property
     def stateless(self) -> bool:

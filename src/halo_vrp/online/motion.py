@@ -173,6 +173,5 @@ class Motion:
                 self.taken += 1
             self.known_done[i, j] = True
             self.done_t[i, j] = min(self.done_t[i, j], t)
-            if not self.policy.replans_own_completions:
-                self.planned_for[i, j] = False
+            self.planned_for[i, j] = False  # its own completion is no news to it
             self.note_news(i, t)

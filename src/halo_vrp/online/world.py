@@ -254,7 +254,12 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.done_t[alive] = self.done_time
         self._sent_memo = {}
         outstanding = self.known & ~self.known_done
-        changed = (outstanding != self.planned_for).any(axis=1)
+        elsewhere = self.policy.replans_for_done_elsewhere
+        # elsewhere: any change of the outstanding tasks; else a new one (a planned one gone
+        # is checked per robot below)
+        changed = (
+            outstanding & ~self.planned_for if not elsewhere else outstanding != self.planned_for
+        ).any(axis=1)
         if self._wakes and self._wakes[0] <= self.t:
             while self._wakes and self._wakes[0] <= self.t:
                 self._wakes.pop(0)
@@ -268,7 +273,9 @@ class World(Sensing, Radio, Motion, MissionEnd):
             if self.policy.uses_neighbours:
                 sig = tuple((s, self.sent_plans[(s, int(i))]) for s in sorted(heard[i]))
             if not changed[i] and sig == self.heard_sig[i]:
-                continue
+                if elsewhere or (self.plans[i] and outstanding[i, self.plans[i]].all()):
+                    self.planned_for[i] = outstanding[i]  # the plan stands for this news
+                    continue
             view = self._view(int(i), outstanding[i], heard[i])
             start = clock.perf_counter()
             plan = np.asarray(self.policy.plan(view), dtype=np.int64)
