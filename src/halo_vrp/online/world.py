@@ -254,16 +254,16 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.done_t[alive] = self.done_time
         self._sent_memo = {}
         outstanding = self.known & ~self.known_done
-        elsewhere = self.policy.replans_for_done_elsewhere
-        # elsewhere: any change of the outstanding tasks; else a new one (a planned one gone
-        # is checked per robot below)
-        changed = (
-            outstanding & ~self.planned_for if not elsewhere else outstanding != self.planned_for
-        ).any(axis=1)
+        changed = (outstanding != self.planned_for).any(axis=1)
+        # a new task; without replans_for_done_elsewhere only that or a planned task gone
+        # (checked per robot below) is news that can change a busy robot's plan
+        fresh = changed
+        if not self.policy.replans_for_done_elsewhere:
+            fresh = (outstanding & ~self.planned_for).any(axis=1)
         if self._wakes and self._wakes[0] <= self.t:
             while self._wakes and self._wakes[0] <= self.t:
                 self._wakes.pop(0)
-            changed[:] = True
+            changed[:] = fresh[:] = True
         for i in alive:
             if not outstanding[i].any():
                 self._idle(i)
@@ -272,8 +272,10 @@ class World(Sensing, Radio, Motion, MissionEnd):
             sig = ()
             if self.policy.uses_neighbours:
                 sig = tuple((s, self.sent_plans[(s, int(i))]) for s in sorted(heard[i]))
-            if not changed[i] and sig == self.heard_sig[i]:
-                if elsewhere or (self.plans[i] and outstanding[i, self.plans[i]].all()):
+            if sig == self.heard_sig[i]:
+                if not changed[i]:
+                    continue
+                if not fresh[i] and self.plans[i] and outstanding[i, self.plans[i]].all():
                     self.planned_for[i] = outstanding[i]  # the plan stands for this news
                     continue
             view = self._view(int(i), outstanding[i], heard[i])
