@@ -370,7 +370,7 @@ def test_a_robot_helps_a_holder_whose_route_is_longer_than_its_own_plus_the_deto
 
 def test_the_replans_news_outside_the_plan_skips_would_mostly_keep_the_plan():
     """Replays a run: where only tasks outside a robot's plan were done, ``plan`` (run anyway,
-    on a copy of the robot's memory) returns the plan kept in nearly every case; the rest are
+    on a copy of the robot's memory) returns the plan kept in most cases; the rest are
     help and tasks on the way, taken up at the robot's next replan."""
     import copy
 
@@ -395,4 +395,4 @@ def test_the_replans_news_outside_the_plan_skips_would_mostly_keep_the_plan():
 
     world.decide = replaying
     assert world.run().tasks_completed == 100
-    assert skipped > 100 and kept >= 0.85 * skipped
+    assert skipped > 50 and kept >= 0.85 * skipped, (kept, skipped)

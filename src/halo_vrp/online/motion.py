@@ -173,5 +173,6 @@ class Motion:
                 self.taken += 1
             self.known_done[i, j] = True
             self.done_t[i, j] = min(self.done_t[i, j], t)
-            self.planned_for[i, j] = False  # its own completion is no news to it
+            self.planned_for[i, j] = False
+            self._did[i] = True
             self.note_news(i, t)

@@ -151,6 +151,10 @@ class World(Sensing, Radio, Motion, MissionEnd):
         self.frames: list[dict] | None = [] if trace else None
         self._tree, self._tree_t = None, None  # _fleet_tree's cache
         self._sent_memo: dict[int, tuple[tuple, np.ndarray]] = {}  # _sent_ids's, for a step
+        # the news a policy without replans_for_done_elsewhere still replans for (decide)
+        self._did = np.zeros(m, dtype=bool)  # who did a task of its own since the last decide
+        self._crashes = np.zeros(m, dtype=np.int64)  # crashes each robot knew at the last one
+        self._busy = np.zeros(m, dtype=bool)  # whose plan was not empty after it
         self.orders = policy.standing_orders(self.depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
         self.on_step = None  # called with the time after every step (a progress bar's hook)
@@ -260,6 +264,14 @@ class World(Sensing, Radio, Motion, MissionEnd):
         fresh = changed
         if not self.policy.replans_for_done_elsewhere:
             fresh = (outstanding & ~self.planned_for).any(axis=1)
+            # so is a task of its own just done (its route from here may change), a crash
+            # learned since (the crashed robot's tasks are free), or a plan just run out (an
+            # idle robot may take others' work)
+            crashes = self.known_crashed.sum(axis=1)
+            idle = np.fromiter(map(len, self.plans), dtype=np.int64, count=len(self.plans)) == 0
+            fresh |= self._did | (crashes != self._crashes) | (idle & self._busy)
+            changed |= fresh
+            self._crashes = crashes
         if self._wakes and self._wakes[0] <= self.t:
             while self._wakes and self._wakes[0] <= self.t:
                 self._wakes.pop(0)
@@ -289,6 +301,8 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.claim_by[i, plan] = i
             self.claim_t[i, plan] = self.t
             self.heard_sig[i] = sig
+        self._busy = np.fromiter(map(len, self.plans), dtype=np.int64, count=len(self.plans)) > 0
+        self._did[:] = False
 
     def _fleet_tree(self) -> cKDTree:
         """A KD-tree over every robot's position (crashed ones included), built once a step."""
