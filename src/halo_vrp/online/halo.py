@@ -448,11 +448,16 @@ class HaloOnline(Policy):
         # each holder's tasks, ascending: one stable sort instead of a scan per holder
         by_holder = np.argsort(holder, kind="stable")
         bounds = np.searchsorted(holder[by_holder], np.arange(len(view.roster) + 1))
+        cap = self._load_caps(view, holder, where, in_route) if self.stateless else None
+        cheapest = np.full(len(pts), np.inf)  # each free task's detour into my route
+        cheapest[free] = _cheapest_insertion(pts[free], path)
         for j in np.unique(holder[free]).tolist():
             theirs = by_holder[bounds[j] : bounds[j + 1]]
             theirs = theirs[~in_route[theirs]]
             start = where.get(j, view.roster[j])
             while len(theirs):
+                if cap is not None and mine + cheapest[theirs].min() + margin >= cap[j]:
+                    break  # no task of j can pass the test below: its load is not routed
                 ordered, left = self._load(view, j, start, theirs)
                 tail = ordered[free[ordered]]
                 if len(tail) == 0:
@@ -468,7 +473,33 @@ class HaloOnline(Policy):
                 mine = route_length(view.position, view.depot, pts[route])
                 free[task] = False
                 theirs = theirs[theirs != task]
+                cheapest[:] = np.inf  # a longer path: the cheapest insertions may fall
+                cheapest[free] = _cheapest_insertion(pts[free], path)
         return route
+
+    def _load_caps(
+        self, view: RobotView, holder: np.ndarray, where: dict, in_route: np.ndarray
+    ) -> np.ndarray:
+        """A bound on each holder's load (``_load``'s length) without routing it, shape ``(M,)``.
+
+        The numba router inserts each task where the path grows least, so by no more than going
+        there and back from an end of the path, and its moves only shorten the path: the load is
+        at most the direct leg plus those round trips. About half of the holders ``_help`` looks
+        at fail its test even against this bound.
+        """
+        m = len(view.roster)
+        seen = view.roster.copy()  # where the ego robot puts each holder's path start
+        for j, p in where.items():
+            seen[j] = p
+        held = np.flatnonzero((holder >= 0) & ~in_route)
+        own = holder[held]
+        pts = view.task_positions[held]
+        trips = 2 * np.minimum(
+            np.hypot(*(pts - seen[own]).T), np.hypot(*(pts - view.roster[own]).T)
+        )
+        legs = np.hypot(*(seen - view.roster).T)
+        # a relative slack: the router's float arithmetic may round a move's gain
+        return (legs + np.bincount(own, weights=trips, minlength=m)) * (1 + 1e-9)
 
     def _load(
         self, view: RobotView, j: int, start: np.ndarray, theirs: np.ndarray
