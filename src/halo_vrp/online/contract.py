@@ -141,8 +141,9 @@ class Policy:
         task and every other alive robot as a neighbour, with its current plan.
     replans_for_done_elsewhere
         A robot replans when it learns that a task outside its plan is done; ``False``: that
-        news leaves its plan as it is, and only a new task, a task of its plan done, a change
-        in what its neighbours sent, or a standing orders' wake time makes it replan.
+        news leaves a busy robot's plan as it is, and only a new task, a task of its plan done
+        (by it or another), a crash learned, its plan run out, a change in what its neighbours
+        sent, or a standing orders' wake time makes it replan.
     """
 
     name: ClassVar[str] = "policy"
