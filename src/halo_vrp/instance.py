@@ -9,8 +9,10 @@ route time (``Instance.route_time``, used by every check and report).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
@@ -71,12 +73,46 @@ def check_costs(value, node_ids: np.ndarray) -> np.ndarray:
 def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
     """Euclidean length of the path ``start -> points[0] -> ... -> points[-1] -> end``.
 
-    An empty route has length 0 (the robot stays home).
+    ``start``, ``end``: shape ``(2,)``; ``points``: shape ``(n, 2)``. An empty route has
+    length 0 (the robot stays home).
     """
     if len(points) == 0:
         return 0.0
+    if len(points) < 128:  # at most 128 legs: numpy sums them in one block (_short_length)
+        f64 = np.float64
+        return _short_length(np.asarray(start, f64), np.asarray(end, f64), np.asarray(points, f64))
     path = np.concatenate([start[None], points, end[None]])
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+@nb.njit(cache=True)
+def _short_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
+    """``route_length`` of a path of at most 128 legs, compiled: the online planners call it
+    tens of thousands of times a run, where numpy's dispatch took 20 times the arithmetic.
+
+    The legs are added in numpy's order for a block of at most 128 values (sequentially under
+    8, else in 8 interleaved partial sums), so the result is numpy's to the bit.
+    """
+    n = len(points) + 1
+    legs = np.empty(n)
+    px, py = start[0], start[1]
+    for k in range(n):
+        qx, qy = (points[k, 0], points[k, 1]) if k < n - 1 else (end[0], end[1])
+        legs[k] = math.sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py))
+        px, py = qx, qy
+    if n < 8:
+        total = 0.0
+        for k in range(n):
+            total += legs[k]
+        return total
+    r = legs[:8].copy()
+    full = n - n % 8
+    for k in range(8, full):
+        r[k % 8] += legs[k]
+    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for k in range(full, n):
+        total += legs[k]
+    return total
 
 
 @dataclass(frozen=True)
