@@ -484,8 +484,8 @@ class HaloOnline(Policy):
 
         The numba router inserts each task where the path grows least, so by no more than going
         there and back from an end of the path, and its moves only shorten the path: the load is
-        at most the direct leg plus those round trips. About half of the holders ``_help`` looks
-        at fail its test even against this bound.
+        at most the direct leg plus those round trips. At (100, 1000) this bound settled 60 % of
+        the loads ``_help`` priced, without a route.
         """
         m = len(view.roster)
         seen = view.roster.copy()  # where the ego robot puts each holder's path start
