@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 
+import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -183,8 +184,10 @@ def _multi(inst: Instance, router: Router, groups, rotations: int, passes: int):
     sizes = np.array([len(g) for g in groups])
     per_robot = np.full(len(groups), -(-n // m), np.int64)
     best, best_key = None, None
+    # the greedy assignment's pair order, cheapest first: the same cost in every pass
+    order = np.argsort(cost, axis=None, kind="stable") if n > _LSA_MAX_TASKS else None
     for _ in range(passes):
-        group_of = _capacitated(cost, per_robot * sizes)
+        group_of = _capacitated(cost, per_robot * sizes, order)
         _, lengths, routes = _sweep(inst, router, groups, group_of, rotations, min(passes, 2))
         key = (lengths.max(), lengths.sum())
         if best_key is None or key < best_key:
@@ -202,11 +205,12 @@ def _multi(inst: Instance, router: Router, groups, rotations: int, passes: int):
     return best
 
 
-def _capacitated(cost: np.ndarray, caps: np.ndarray) -> np.ndarray:
+def _capacitated(cost: np.ndarray, caps: np.ndarray, order: np.ndarray | None = None) -> np.ndarray:
     """Task-to-robot assignment of least total cost with at most ``caps[i]`` tasks per robot.
 
     ``cost`` has shape ``(N, M)``; returns ``(N,)`` robot indices. Exact (slots and
-    ``linear_sum_assignment``) up to ``_LSA_MAX_TASKS`` tasks, greedy by cost beyond.
+    ``linear_sum_assignment``) up to ``_LSA_MAX_TASKS`` tasks, greedy by cost beyond, over
+    ``order`` (``np.argsort(cost, axis=None, kind="stable")``, where the caller has it).
     """
     n = len(cost)
     if n <= _LSA_MAX_TASKS:
@@ -217,11 +221,28 @@ def _capacitated(cost: np.ndarray, caps: np.ndarray) -> np.ndarray:
         assign = np.empty(n, np.int64)
         assign[rows] = slots[cols]
         return assign
+    if order is None:
+        order = np.argsort(cost, axis=None, kind="stable")
+    return _greedy(order, n, cost.shape[1], np.asarray(caps, np.int64))
+
+
+@nb.njit(cache=True)
+def _greedy(order: np.ndarray, n: int, m: int, caps: np.ndarray) -> np.ndarray:
+    """``_capacitated`` beyond ``_LSA_MAX_TASKS``: the (task, robot) pairs in ``order`` (flat
+    indices into the ``(n, m)`` cost, cheapest first), each task to the first robot with room.
+
+    Compiled, and done once every task is placed: a fleet of 1,000 robots with its 10,000
+    virtual tasks walked 10 million pairs in Python three times (26 s of the online prior).
+    """
     left = caps.copy()
     assign = np.full(n, -1, np.int64)
-    for flat in np.argsort(cost, axis=None, kind="stable"):
-        t, i = divmod(int(flat), cost.shape[1])
+    todo = n
+    for flat in order:
+        t, i = flat // m, flat % m
         if assign[t] < 0 and left[i] > 0:
             assign[t] = i
             left[i] -= 1
+            todo -= 1
+            if todo == 0:
+                break
     return assign
