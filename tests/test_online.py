@@ -543,3 +543,10 @@ def test_a_task_done_outside_the_plan_replans_only_a_policy_that_asks(elsewhere)
     calls = First.calls
     assert learn(new=[8]) == ([3], calls + 1)  # a new task
     assert learn(done=[3]) == ([7], calls + 2)  # a task of the plan
+    # without replans_for_done_elsewhere a busy robot also replans when it learns of a crash
+    # (the crashed robot's tasks are free) and when its plan has run out
+    calls = First.calls
+    world.known_crashed[0, 1] = True
+    assert learn() == ([7], calls + (not elsewhere))
+    world.plans[0] = []
+    assert learn() == ([] if elsewhere else [7], calls + 2 * (not elsewhere))
