@@ -301,8 +301,9 @@ class World(Sensing, Radio, Motion, MissionEnd):
             self.claim_by[i, plan] = i
             self.claim_t[i, plan] = self.t
             self.heard_sig[i] = sig
-        self._busy = np.fromiter(map(len, self.plans), dtype=np.int64, count=len(self.plans)) > 0
-        self._did[:] = False
+        if not self.policy.replans_for_done_elsewhere:  # only the rule above reads these
+            self._busy = np.array([len(p) > 0 for p in self.plans], dtype=bool)
+            self._did[:] = False
 
     def _fleet_tree(self) -> cKDTree:
         """A KD-tree over every robot's position (crashed ones included), built once a step."""
