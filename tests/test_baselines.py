@@ -47,6 +47,11 @@ def test_sweep_is_valid(case):
     assert solution.method == "sweep"
 
 
+def test_sweep_with_a_greedy_assignment_is_valid():
+    inst = generate(300, 6, seed=4, depot="per-robot")
+    _check(solve_sweep(inst, rotations=1, passes=1, exact_assignment=False))
+
+
 def test_ortools_is_valid(case):
     _check(solve_ortools(case, time_limit_s=0.2))
 
@@ -70,12 +75,53 @@ def test_polish_improves_a_poor_solution():
 
 
 def test_polish_under_a_clock_it_does_not_reach_makes_the_same_moves():
-    # under a time limit the descents run one pass at a time between clock readings
+    # a clock that never runs out: the same moves as no clock
     start = solve_sweep(generate(120, 5, seed=3))
     free = polish(start, time_limit_s=None, max_iterations=40, seed=2)
     timed = polish(start, time_limit_s=1e6, max_iterations=40, seed=2)
     assert [r.tolist() for r in free.routes] == [r.tolist() for r in timed.routes]
     assert free.makespan() < start.makespan()
+
+
+def _descend(solution: Solution, max_tasks: int) -> list[list[int]]:
+    """A descent from ``solution`` in calls of at most ``max_tasks`` tasks each, as polish
+    runs it under a clock."""
+    from halo_vrp.baselines._moves import local_search, refresh
+    from halo_vrp.baselines.polish import _costs
+
+    inst = solution.instance
+    n, m = inst.num_tasks, inst.num_robots
+    cost, knn = _costs(inst, 12)
+    seq, size = np.zeros((m, n + 2), np.int64), np.zeros(m, np.int64)
+    cum, scum, length = np.zeros((m, n + 2)), np.zeros((m, n + 2)), np.zeros(m)
+    route_of, pos, touched = np.full(n, -1, np.int64), np.zeros(n, np.int64), np.ones(m, bool)
+    for r, route in enumerate(solution.routes):
+        seq[r, 0], seq[r, len(route) + 1] = n + r, n + m + r
+        seq[r, 1 : len(route) + 1] = route
+        size[r] = len(route)
+        refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
+    rng = np.array([12345], np.int64)
+    buf, buf2, order = np.empty(n + 2, np.int64), np.empty(n + 2, np.int64), np.empty(n, np.int64)
+    active, cursor = np.ones(n, bool), np.zeros(2, np.int64)
+    calls = 0
+    while not local_search(
+        cost, seq, size, cum, scum, length, route_of, pos, touched, knn, 12, active, rng, buf,
+        buf2, False, order, cursor, max_tasks,
+    ):  # fmt: skip
+        touched[:] = False
+        calls += 1
+    assert calls > 0 or max_tasks > n
+    return [seq[r, 1 : size[r] + 1].tolist() for r in range(m)]
+
+
+def test_a_descent_split_over_calls_makes_the_same_moves_as_one_call():
+    # under a clock the descents run in calls of a few tasks, each going on where the last
+    # one stopped in the same pass
+    start = solve_sweep(generate(120, 5, seed=3), rotations=1, passes=1)
+    whole = _descend(start, 1 << 62)
+    assert whole != [r.tolist() for r in start.routes]
+    assert _descend(start, 7) == whole
+    assert _descend(start, 1) == whole
 
 
 def test_polish_leaves_its_input_alone():

@@ -50,10 +50,11 @@ def test_same_seed_and_iterations_same_routes():
     assert c.makespan() <= solve(inst, "halo", seed=8).makespan()
 
 
-def test_a_budget_smaller_than_the_start_returns_the_start_valid():
+def test_a_budget_too_small_for_the_decode_starts_from_the_sweeps_first_pass():
     inst = generate(100, 5, seed=6)
+    assert solve(inst, time_limit_s=0.5).method == solve(inst, "halo").method + "+polish"
     sol = solve(inst, time_limit_s=1e-6)
-    assert sol.method == solve(inst, "halo").method  # no time was left to polish
+    assert sol.method == "sweep-1pass"  # and no time was left to polish
     sol.validate()
 
 

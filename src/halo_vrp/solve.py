@@ -4,9 +4,9 @@ The default method, ``anytime``, starts from the construction that polishes best
 budget and polishes it (``halo_vrp.baselines.polish``) until the budget's end. One depot and
 fewer than 10 robots: the ``halo`` decode, whose allocation matches the sweep's at half its
 time and so leaves the polish more of a small budget. Otherwise (robots at several places, or
-10 robots and more, where the decode grows slow and the sweep fast): the sweep's first pass (one
-assignment, one rotation), a fraction of the whole sweep's time (``docs/design.md``, "The
-anytime solve").
+10 robots and more, where the decode grows slow and the sweep fast), or when the decode's
+estimated time would not leave a sixth of the budget: the sweep's first pass (one assignment,
+one rotation), a fraction of the whole sweep's time (``docs/design.md``, "The anytime solve").
 """
 
 from __future__ import annotations
@@ -135,17 +135,51 @@ def halo_start(instance: Instance) -> bool:
     return instance.num_robots < HALO_START_BELOW_ROBOTS and bool((places == places[0]).all())
 
 
+# What the starts take on the reference machine (one thread of a 2-core box), to choose one
+# that fits a budget: the halo decode 0.5 ms and, per turn, 15 us a task plus 0.01 us per task
+# squared (3.7, 6.5 and 101 ms at 50, 100 and 1,000 tasks with 4 turns); the exact assignment
+# of the sweep's first pass with robots at several places 0.09 us per task squared (90 ms at
+# 1,000 tasks).
+def decode_time_s(num_tasks: int, turns: int) -> float:
+    """The halo decode's estimated time on ``num_tasks`` tasks with ``turns`` turns."""
+    return 5e-4 + turns * (1.5e-5 * num_tasks + 1e-8 * num_tasks**2)
+
+
+def assignment_time_s(num_tasks: int) -> float:
+    """The sweep's exact capacitated assignment's estimated time on ``num_tasks`` tasks."""
+    return 9e-8 * num_tasks**2
+
+
+def _start(instance: Instance, opts: SolveOptions, budget_s: float | None) -> Solution:
+    """``anytime``'s start for a budget (``None``: no clock): the halo decode where
+    ``halo_start`` allows it and its estimated time leaves a sixth of the budget; else the
+    sweep's first pass, its assignment exact where that takes at most half the budget.
+
+    Below those, the decode or the exact assignment alone would overrun the budget: at 5 ms,
+    100 tasks and 5 robots, the 4-turn decode ran 2.3 times over it beside another worker.
+    Decoding fewer turns to fit was no better than the sweep's first pass polished.
+    """
+    from halo_vrp.baselines import solve_sweep
+    from halo_vrp.decode import default_turns
+
+    n = instance.num_tasks
+    turns = opts.turns or default_turns(instance.num_robots)
+    if halo_start(instance) and (budget_s is None or 1.2 * decode_time_s(n, turns) <= budget_s):
+        return _halo(instance, opts)
+    exact = budget_s is None or assignment_time_s(n) <= budget_s / 2
+    start = solve_sweep(instance, rotations=1, passes=1, seed=opts.seed, exact_assignment=exact)
+    start.method = "sweep-1pass"
+    return start
+
+
 def _anytime(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.baselines import polish, solve_sweep
+    from halo_vrp.baselines import polish
 
     t_start = time.perf_counter()
-    if halo_start(instance):
-        start = _halo(instance, opts)
-    else:
-        start = solve_sweep(instance, rotations=1, passes=1, seed=opts.seed)
-        start.method = "sweep-1pass"
     if opts.iterations is not None:
+        start = _start(instance, opts, None)
         return polish(start, time_limit_s=None, seed=opts.seed, max_iterations=opts.iterations)
+    start = _start(instance, opts, opts.time_limit_s)
     left = opts.time_limit_s - (time.perf_counter() - t_start)
     return polish(start, time_limit_s=left, seed=opts.seed) if left >= MIN_POLISH_S else start
 
@@ -192,16 +226,20 @@ def warm_up(
     opts = SolveOptions(**options)
     threads = solve_threads(instance.num_tasks, opts.threads)
     polished = method == "anytime"
-    if polished:  # the start anytime takes on this layout
-        method = "halo" if halo_start(instance) else "sweep"
-    # the warm-up instance runs the network where the instance will: export or torch
-    size = 6 if method == "halo" and _exported(instance.num_tasks, opts.model) is None else 16
-    step = (method, opts.model, polished, instance.euclidean, threads, size)
-    if step not in _WARM:
+    methods = [method]
+    if polished:  # the starts anytime takes on this layout, by budget (``_start``)
+        methods = ["halo", "sweep"] if halo_start(instance) else ["sweep"]
+    steps = []
+    for method in methods:
+        # the warm-up instance runs the network where the instance will: export or torch
+        size = 6 if method == "halo" and _exported(instance.num_tasks, opts.model) is None else 16
+        steps.append((method, opts.model, polished, instance.euclidean, threads, size))
+    steps = [step for step in steps if step not in _WARM]
+    for done, step in enumerate(steps, 1):
         _warm_step(*step)
         _WARM.add(step)
         if progress is not None:
-            progress(1, 1)
+            progress(done, len(steps))
 
 
 def _warm_step(
@@ -218,6 +256,13 @@ def _warm_step(
         tiny = replace(tiny, costs=tiny.travel_matrix())
     with pools(threads):
         solution = METHODS[method](tiny, SolveOptions(model=model, time_limit_s=0.01))
+        if method == "sweep":  # and its greedy assignment, which anytime takes in a hurry
+            from halo_vrp.baselines import solve_sweep
+
+            scattered = generate(tasks, 2, seed=0, depot="per-robot", name="warm-up")
+            if not euclidean:
+                scattered = replace(scattered, costs=scattered.travel_matrix())
+            solve_sweep(scattered, rotations=1, passes=1, exact_assignment=False)
         if polish:  # by iterations: a clock could stop it before its search loop compiles
             from halo_vrp.baselines import polish as run_polish
 

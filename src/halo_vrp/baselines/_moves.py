@@ -467,54 +467,60 @@ def empty_routes(size):
 @njit(cache=True)
 def local_search(
     cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
-    push, passes,
+    push, order, cursor, max_tasks,
 ):  # fmt: skip
     """Descend with inter-route and intra-route moves from the tasks flagged in ``active``
-    (``push``: see ``inter_task``) for at most ``passes`` passes over them; ``True`` when no
+    (``push``: see ``inter_task``), examining at most ``max_tasks`` of them; ``True`` when no
     task is left active (a local optimum).
 
     Routes flagged in ``touched`` are first brought to an intra-route optimum; every route a move
-    changes gets its tasks flagged again, so a search run to its end leaves no active task, and
-    a call with the ``active`` an earlier one left goes on where it stopped.
+    changes gets its tasks flagged again, so a search run to its end leaves no active task.
+    The tasks are examined in passes, each over the active ones in a random order: ``order``
+    ``(N,)`` holds the pass and ``cursor`` ``(2,)`` its next position and its end, so that a
+    call with what an earlier one left goes on where it stopped, and a descent split over calls
+    makes the same moves as one call.
     """
     m = len(size)
     n_tasks = len(route_of)
     for r in range(m):
         if touched[r]:
             intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf)
-    order = np.empty(n_tasks, np.int64)
     empties = empty_routes(size)
-    for _ in range(passes):
-        cnt = 0
-        for t in range(n_tasks):
-            if active[t]:
-                order[cnt] = t
-                cnt += 1
-        if cnt == 0:
-            return True
-        for i in range(cnt - 1, 0, -1):  # shuffle so that no task order is favoured
-            j = randint(rng, i + 1)
-            tmp = order[i]
-            order[i] = order[j]
-            order[j] = tmp
-        for c in range(cnt):
-            u = order[c]
-            if not active[u]:
-                continue
-            a = route_of[u]
-            b = inter_task(
-                u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties,
-                buf, buf2, push,
-            )  # fmt: skip
-            if b < 0:
-                active[u] = False
-                continue
-            for r in (a, b):
-                intra_route(
-                    r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf
-                )
-                for p in range(1, size[r] + 1):
-                    active[seq[r, p]] = True
-            if len(empties) > 0 or size[a] == 0 or size[b] == 0:
-                empties = empty_routes(size)
-    return not active.any()
+    examined = 0
+    while examined < max_tasks:
+        if cursor[0] >= cursor[1]:
+            cnt = 0
+            for t in range(n_tasks):
+                if active[t]:
+                    order[cnt] = t
+                    cnt += 1
+            if cnt == 0:
+                cursor[:] = 0
+                return True
+            for i in range(cnt - 1, 0, -1):  # shuffle so that no task order is favoured
+                j = randint(rng, i + 1)
+                tmp = order[i]
+                order[i] = order[j]
+                order[j] = tmp
+            cursor[0] = 0
+            cursor[1] = cnt
+        u = order[cursor[0]]
+        cursor[0] += 1
+        if not active[u]:
+            continue
+        examined += 1
+        a = route_of[u]
+        b = inter_task(
+            u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties,
+            buf, buf2, push,
+        )  # fmt: skip
+        if b < 0:
+            active[u] = False
+            continue
+        for r in (a, b):
+            intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf)
+            for p in range(1, size[r] + 1):
+                active[seq[r, p]] = True
+        if len(empties) > 0 or size[a] == 0 or size[b] == 0:
+            empties = empty_routes(size)
+    return False

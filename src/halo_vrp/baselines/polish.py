@@ -129,6 +129,8 @@ def _ils(
     m = len(size)
     removed = np.empty(n_tasks, np.int64)
     active = np.zeros(n_tasks, np.bool_)
+    order = np.empty(n_tasks, np.int64)
+    cursor = np.zeros(2, np.int64)  # every descent here runs to its end and leaves it at 0
     cur_val = _value(cur_length)
     for it in range(iters):
         progress = min(prog0 + it * prog_step, 1.0)
@@ -146,7 +148,7 @@ def _ils(
                 for p in range(1, size[r] + 1):
                     active[seq[r, p]] = True
         local_search(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active,
-                     rng, buf, buf2, False, 1 << 62)  # fmt: skip
+                     rng, buf, buf2, False, order, cursor, 1 << 62)  # fmt: skip
         val = _value(length)
         ms = length.max()
         tot = length.sum()
@@ -209,9 +211,10 @@ def polish(
     solution
         Any valid solution; it is not modified.
     time_limit_s
-        Wall-time budget of the whole call (``None``: no limit). The iterated search stops
-        within about a 50th of it, and the descents start no pass over their tasks past it,
-        but for the last descent's first.
+        Wall-time budget of the whole call (``None``: no limit). The descents run in calls
+        of about a 50th of it and the iterated search in chunks as long, each started within
+        the budget, but for the last descent's first pass over the tasks, which the searches
+        leave time for at the first descent's pace.
     seed
         Seeds the move order and the perturbations.
     max_iterations
@@ -264,35 +267,48 @@ def polish(
     buf2 = np.empty(n + 2, np.int64)
     active = np.ones(n, np.bool_)
 
-    # the longest pass of a descent so far: the searches stop that long before the budget's end,
-    # so that the last descent's first pass, which runs whatever the clock says, ends within it
-    longest_pass = 0.0
+    order = np.empty(n, np.int64)
+    cursor = np.zeros(2, np.int64)
 
-    def descend(push: bool, first_pass_free: bool) -> None:
-        # Under a time limit, one pass over the active tasks at a time with the clock read in
-        # between (numba code cannot read it): the first descent of a large instance outlasts
-        # a small budget. A descent that finishes makes the same passes either way.
-        nonlocal longest_pass
-        passes = 1 if time_limit_s is not None else 1 << 62
-        free = first_pass_free
-        while (
-            free
-            or time_limit_s is None
-            or time.perf_counter() - t_start < time_limit_s - longest_pass
-        ):
+    per_task = None  # seconds per task examined by a descent, measured on the first one
+
+    def descend(push: bool, free_pass: bool) -> bool:
+        # Under a time limit the descent runs in calls of about a 50th of the budget, with the
+        # clock read in between (numba code cannot read it): one pass over the tasks of a
+        # large instance from a poor start outlasts a small budget. Calls go on where the last
+        # one stopped, so a descent that finishes makes the same moves either way. Returns
+        # whether it finished.
+        nonlocal per_task
+        free = free_pass
+        while free or time_limit_s is None or time.perf_counter() - t_start < time_limit_s:
+            if time_limit_s is None:
+                chunk = 1 << 62
+            elif free:
+                chunk = n
+            else:
+                chunk = 16 if per_task is None else int(max(1, time_limit_s / 50 / per_task))
             free = False
             tic = time.perf_counter()
             optimum = local_search(
                 cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng,
-                buf, buf2, push, passes,
+                buf, buf2, push, order, cursor, chunk,
             )  # fmt: skip
-            longest_pass = max(longest_pass, time.perf_counter() - tic)
             if optimum:
-                return
+                return True
+            if not push:
+                per_task = max((time.perf_counter() - tic) / chunk, 1e-8)
             touched[:] = False  # its routes are at their intra-route optimum already
+        return False
 
-    descend(False, first_pass_free=False)
-    search_end = None if time_limit_s is None else time_limit_s - longest_pass
+    tic = time.perf_counter()
+    settled = descend(False, free_pass=False)
+    if per_task is None:  # done within its first call
+        per_task = (time.perf_counter() - tic) / n
+    # the iterated search stops this long before the budget's end: the last descent's first
+    # pass, which runs whatever the clock says, at the first descent's pace
+    search_end = None if time_limit_s is None else time_limit_s - per_task * n
+    # that pass is free when there is time for it: when the first descent ended before then
+    free_pass = settled and (search_end is None or time.perf_counter() - t_start < search_end)
 
     best_seq, best_size, best_len = seq.copy(), size.copy(), length.copy()
     if m > 1 and (max_iterations is None or max_iterations > 0):
@@ -329,12 +345,15 @@ def polish(
                 chunk = 1000
     # A last descent from the best state also takes the moves that lower the makespan at any
     # cost of total time (to an idle or a fast robot), which the iterated search refuses: its
-    # first pass runs even when the budget is spent, since those moves matter most with speeds.
+    # first pass runs even when the budget is spent (the searches left it time), since those
+    # moves matter most with speeds; after a first descent that the budget cut short, the
+    # clock stops it as it did that one.
     seq[:], size[:] = best_seq, best_size
     for r in range(m):
         refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
     active[:] = True
-    descend(True, first_pass_free=True)
+    cursor[:] = 0
+    descend(True, free_pass=free_pass)
     routes = [seq[r, 1 : size[r] + 1].copy() for r in range(m)]
     result = _relabel(solution, routes, t_start)
     result.validate()
