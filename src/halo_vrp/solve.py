@@ -150,10 +150,22 @@ def assignment_time_s(num_tasks: int) -> float:
     return 9e-8 * num_tasks**2
 
 
+def first_pass_time_s(num_tasks: int) -> float:
+    """The sweep's first pass's estimated routing time (15 us a task: 17.5 ms at pcb1173)."""
+    return 1.5e-5 * num_tasks
+
+
+def polish_setup_s(num_tasks: int) -> float:
+    """The polish's estimated set-up, costs and neighbour lists (6 us a task: 7 ms at
+    pcb1173), and ``MIN_POLISH_S`` to search in."""
+    return MIN_POLISH_S + 6e-6 * num_tasks
+
+
 def _start(instance: Instance, opts: SolveOptions, budget_s: float | None) -> Solution:
     """``anytime``'s start for a budget (``None``: no clock): the halo decode where
     ``halo_start`` allows it and its estimated time leaves a sixth of the budget; else the
-    sweep's first pass, its assignment exact where that takes at most half the budget.
+    sweep's first pass, its assignment exact where that takes at most half the budget, and its
+    routes with the router's kicks where those take at most half too.
 
     Below those, the decode or the exact assignment alone would overrun the budget: at 5 ms,
     100 tasks and 5 robots, the 4-turn decode ran 2.3 times over it beside another worker.
@@ -161,13 +173,20 @@ def _start(instance: Instance, opts: SolveOptions, budget_s: float | None) -> So
     """
     from halo_vrp.baselines import solve_sweep
     from halo_vrp.decode import default_turns
+    from halo_vrp.routing.numba_router import NumbaRouter
 
     n = instance.num_tasks
     turns = opts.turns or default_turns(instance.num_robots)
     if halo_start(instance) and (budget_s is None or 1.2 * decode_time_s(n, turns) <= budget_s):
         return _halo(instance, opts)
     exact = budget_s is None or assignment_time_s(n) <= budget_s / 2
-    start = solve_sweep(instance, rotations=1, passes=1, seed=opts.seed, exact_assignment=exact)
+    # in a hurry, routes without the router's kicks: 2.5-3 times faster (pcb1173, 3 robots:
+    # 7.4 ms against 17.5 ms), the start up to 7 % longer
+    hurry = budget_s is not None and first_pass_time_s(n) > budget_s / 2
+    router = NumbaRouter(kicks=0) if hurry else None
+    start = solve_sweep(
+        instance, router, rotations=1, passes=1, seed=opts.seed, exact_assignment=exact
+    )
     start.method = "sweep-1pass"
     return start
 
@@ -181,7 +200,9 @@ def _anytime(instance: Instance, opts: SolveOptions) -> Solution:
         return polish(start, time_limit_s=None, seed=opts.seed, max_iterations=opts.iterations)
     start = _start(instance, opts, opts.time_limit_s)
     left = opts.time_limit_s - (time.perf_counter() - t_start)
-    return polish(start, time_limit_s=left, seed=opts.seed) if left >= MIN_POLISH_S else start
+    if left < polish_setup_s(instance.num_tasks):
+        return start
+    return polish(start, time_limit_s=left, seed=opts.seed)
 
 
 METHODS: dict[str, Callable[[Instance, SolveOptions], Solution]] = {

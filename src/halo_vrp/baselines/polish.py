@@ -179,6 +179,12 @@ def _ils(
                         pos[seq[r, p]] = p
 
 
+# A call into the compiled searches costs about 30 us: slices of the budget between clock
+# readings are at least this long (at a 10 ms budget, 0.2 ms slices left 2.2469 on seed-3333
+# n=100 m=5 where whole passes gave 2.2382).
+MIN_SLICE_S = 1e-3
+
+
 def ruin_size(num_tasks: int) -> int:
     """The polish's largest perturbation: half the tasks, at most 20.
 
@@ -212,7 +218,8 @@ def polish(
         Any valid solution; it is not modified.
     time_limit_s
         Wall-time budget of the whole call (``None``: no limit). The descents run in calls
-        of about a 50th of it and the iterated search in chunks as long, each started within
+        of about a 50th of it (at least 1 ms) and the iterated search in chunks as long, each
+        started within
         the budget, but for the last descent's first pass over the tasks, which the searches
         leave time for at the first descent's pace.
     seed
@@ -271,9 +278,11 @@ def polish(
     cursor = np.zeros(2, np.int64)
 
     per_task = None  # seconds per task examined by a descent, measured on the first one
+    # the compiled searches run for about this long between clock readings
+    time_slice = None if time_limit_s is None else max(time_limit_s / 50, MIN_SLICE_S)
 
     def descend(push: bool, free_pass: bool) -> bool:
-        # Under a time limit the descent runs in calls of about a 50th of the budget, with the
+        # Under a time limit the descent runs in calls of one time slice, with the
         # clock read in between (numba code cannot read it): one pass over the tasks of a
         # large instance from a poor start outlasts a small budget. Calls go on where the last
         # one stopped, so a descent that finishes makes the same moves either way. Returns
@@ -286,7 +295,7 @@ def polish(
             elif free:
                 chunk = n
             else:
-                chunk = 16 if per_task is None else int(max(1, time_limit_s / 50 / per_task))
+                chunk = 16 if per_task is None else int(max(1, time_slice / per_task))
             free = False
             tic = time.perf_counter()
             optimum = local_search(
@@ -329,7 +338,7 @@ def polish(
             else:
                 break
             if search_end is not None and per_iter is not None:
-                # chunks of about a 50th of the budget keep the overshoot small
+                # chunks of one time slice keep the overshoot small
                 room = (search_end - elapsed) / per_iter
                 chunk = int(max(1, min(chunk, room)))
             tic = time.perf_counter()
@@ -340,7 +349,7 @@ def polish(
             done += chunk
             per_iter = max((time.perf_counter() - tic) / chunk, 1e-7)
             if time_limit_s is not None:
-                chunk = int(max(1, min(10_000, time_limit_s / 50 / per_iter)))
+                chunk = int(max(1, min(10_000, time_slice / per_iter)))
             else:
                 chunk = 1000
     # A last descent from the best state also takes the moves that lower the makespan at any
