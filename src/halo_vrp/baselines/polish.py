@@ -180,8 +180,9 @@ def _ils(
 
 
 # A call into the compiled searches costs about 30 us: slices of the budget between clock
-# readings are at least this long (at a 10 ms budget, 0.2 ms slices left 2.2469 on seed-3333
-# n=100 m=5 where whole passes gave 2.2382).
+# readings are at least this long. At a 10 ms budget on seed-3333 n=100 m=5, slices of a 50th
+# (0.2 ms) left 2.2469 where whole passes had given 2.2382 (100 instances); 1 ms slices give
+# 2.2619 against 2.2728 for whole passes on 30 of them, run side by side.
 MIN_SLICE_S = 1e-3
 
 
