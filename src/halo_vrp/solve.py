@@ -156,9 +156,11 @@ def first_pass_time_s(num_tasks: int) -> float:
 
 
 def polish_setup_s(num_tasks: int) -> float:
-    """The polish's estimated set-up, costs and neighbour lists (6 us a task: 7 ms at
-    pcb1173), and ``MIN_POLISH_S`` to search in."""
-    return MIN_POLISH_S + 6e-6 * num_tasks
+    """The polish's estimated set-up and first call, and ``MIN_POLISH_S`` to search in: 12 us
+    a task, of which the costs and neighbour lists take 6 (7 ms at pcb1173) and bringing every
+    route of a hurried start to its intra-route optimum, which no clock can cut, most of the
+    rest (2.3-3.7 ms at rat783)."""
+    return MIN_POLISH_S + 1.2e-5 * num_tasks
 
 
 def _start(instance: Instance, opts: SolveOptions, budget_s: float | None) -> Solution:

@@ -278,7 +278,8 @@ def polish(
     order = np.empty(n, np.int64)
     cursor = np.zeros(2, np.int64)
 
-    per_task = None  # seconds per task examined by a descent, measured on the first one
+    per_task = None  # seconds per task examined by a descent, over the first one's calls
+    spent, examined = 0.0, 0
     # the compiled searches run for about this long between clock readings
     time_slice = None if time_limit_s is None else max(time_limit_s / 50, MIN_SLICE_S)
 
@@ -288,7 +289,7 @@ def polish(
         # large instance from a poor start outlasts a small budget. Calls go on where the last
         # one stopped, so a descent that finishes makes the same moves either way. Returns
         # whether it finished.
-        nonlocal per_task
+        nonlocal per_task, spent, examined
         free = free_pass
         while free or time_limit_s is None or time.perf_counter() - t_start < time_limit_s:
             if time_limit_s is None:
@@ -305,8 +306,10 @@ def polish(
             )  # fmt: skip
             if optimum:
                 return True
-            if not push:
-                per_task = max((time.perf_counter() - tic) / chunk, 1e-8)
+            if not push:  # the pace over every call: one call's varies tenfold
+                spent += time.perf_counter() - tic
+                examined += chunk
+                per_task = max(spent / examined, 1e-8)
             touched[:] = False  # its routes are at their intra-route optimum already
         return False
 
