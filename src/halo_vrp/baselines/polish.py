@@ -220,9 +220,8 @@ def polish(
     time_limit_s
         Wall-time budget of the whole call (``None``: no limit). The descents run in calls
         of about a 50th of it (at least 1 ms) and the iterated search in chunks as long, each
-        started within
-        the budget, but for the last descent's first pass over the tasks, which the searches
-        leave time for at the first descent's pace.
+        started within the budget, but for the last descent's first pass over the tasks,
+        which the searches leave time for at the first descent's pace.
     seed
         Seeds the move order and the perturbations.
     max_iterations
