@@ -33,9 +33,9 @@ class _FramedWorld(World):
         super().__init__(*args, **kwargs)
         self.frames = []
 
-    def decide(self, alive, heard):
-        super().decide(alive, heard)
-        record_frame(self.frames, self.t, self.known, self.plans)
+    def begin_step(self):
+        super().begin_step()
+        record_frame(self.frames, self.t, self.robots.knowledge.known, self.robots.plans)
 
 
 def _framed(cfg, policy="own-route"):

@@ -139,13 +139,13 @@ def test_go_to_action_heads_for_the_task():
         if n < 2:
             continue
         # the farthest known task, not the one the world's plan heads for
-        j = n - 1 if env.choices(agent)[n - 1] != w.plans[i][0] else n - 2
+        j = n - 1 if env.choices(agent)[n - 1] != w.robots.plans[i][0] else n - 2
         task = env.choices(agent)[j]
         before = math.dist(w.pos[i], w.tasks[task])
         assert before > dt
         env.step({agent: j})
         assert math.isclose(math.dist(w.pos[i], w.tasks[task]), before - dt, rel_tol=1e-9)
-        assert w.plans[i][0] == task
+        assert w.robots.plans[i][0] == task
         return
     pytest.fail("no robot knew two tasks")
 

@@ -4,13 +4,22 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online import Greedy, OwnRoute, SimConfig, get_policy, motion, scenario, simulate
+from halo_vrp.online import (
+    Greedy,
+    OwnRoute,
+    SimConfig,
+    get_policy,
+    knowledge,
+    motion,
+    scenario,
+    simulate,
+)
 from halo_vrp.online.contract import RobotView
 from halo_vrp.online.greedy import nearest_chain
-from halo_vrp.online.knowledge import CoverageGrid
+from halo_vrp.online.knowledge import CoverageGrid, Knowledge
+from halo_vrp.online.robots import Robots
 
 SMALL = dict(num_robots=4, num_tasks=30)
 
@@ -337,130 +346,127 @@ def test_forked_worlds_match_separate_runs(policy):
             assert _outcome_fields(a) == _outcome_fields(b)
 
 
-class _LoopWorld:
-    """Mixin: the per-robot and per-message loops the world's vectorised and compiled
-    sensing and messaging replaced, kept as the reference they must match."""
+class _LoopRobots(Robots):
+    """The per-robot and per-message loops the robot side's vectorised and compiled sensing
+    and merging replaced, kept as the reference they must match."""
 
-    def _learn_done(self, i: int, ids: np.ndarray, t: float, bounds=None) -> None:
-        """``bounds``: when each of ``ids`` was done as the teller knew (``None``: by sight)."""
-        if bounds is not None:  # a message: every bound it carries may tighten one known
-            np.minimum.at(self.done_t[i], ids, bounds)
-        fresh = ~self.known_done[i, ids]
-        ids = ids[fresh]
+    def _learn_done(self, i: int, ids: np.ndarray, t: float) -> None:
+        kn = self.knowledge
+        ids = ids[~kn.known_done[i, ids]]
         if len(ids) == 0:
             return
         plan = self.plans[i]
-        if plan and plan[0] in ids and self.done_by[plan[0]] != i:
-            self.taken += 1
-        self.known_done[i, ids] = True
-        self.known[i, ids] = True
-        if bounds is None:
-            self.done_t[i, ids] = t
-        self.note_news(i, t)
+        if plan and plan[0] in ids:
+            self.targets_lost.append((i, plan[0]))
+        kn.known_done[i, ids] = True
+        kn.done_t[i, ids] = t
+        kn.note_news(i, t)
 
-    def sense(self, alive: np.ndarray) -> None:
-        t = self.t
-        near = self.task_tree.query_ball_point(self.pos[alive], self.config.obs_radius)
-        for i, ids in zip(alive, near, strict=True):
-            ids = np.asarray(ids, dtype=np.int64)
-            if len(ids) == 0:
-                continue
-            st = self.status[ids]
-            new = ids[(st == scenario.ACTIVE) & ~self.known[i, ids]]
+    def see_tasks(self, who, ids, status, where, t):
+        kn = self.knowledge
+        self.task_xy[ids] = where
+        for i in np.unique(who):
+            mine = ids[who == i]
+            st = status[who == i]
+            new = mine[(st == scenario.ACTIVE) & ~kn.known[i, mine]]
             if len(new):
-                self.known[i, new] = True
-                self.note_news(i, t)
-            self._learn_done(i, ids[(st == scenario.DONE) & self.known[i, ids]], t)
-        if self.orders is not None:
-            self.sense_robots(alive)
-        seen = self.grid.in_view(self.pos[alive])
-        cov = self.coverage[alive]
-        cov[seen] = t
-        self.coverage[alive] = cov
+                kn.known[i, new] = True
+                kn.note_news(i, t)
+            self._learn_done(i, mine[(st == scenario.DONE) & kn.known[i, mine]], t)
 
-    def sense_robots(self, alive: np.ndarray) -> None:
-        """Alive robots see every robot within ``r``, crashed ones included, and spot crashes.
+    def see_robots(self, who, js, positions, t):
+        kn, dt = self.knowledge, self.config.dt
+        for i in np.unique(who):
+            sel = who == i
+            seen, p = js[sel], positions[sel]
+            if self.orders is not None:
+                still = (kn.last_seen[i, seen] >= t - dt - motion.EPS) & (
+                    np.abs(kn.seen_pos[i, seen] - p).max(axis=1) < motion.EPS
+                )
+                away = np.abs(p - self.roster[seen]).max(axis=1) > motion.EPS
+                if not self.beacon and self.orders.rally is not None:
+                    away &= np.abs(p - self.orders.rally).max(axis=1) > motion.EPS
+                new = seen[still & away & ~kn.known_crashed[i, seen]]
+                if len(new):
+                    kn.known_crashed[i, new] = True
+                    kn.crash_t[i] = t
+                    kn.note_news(i, t)
+            kn.last_seen[i, seen] = t
+            kn.seen_pos[i, seen] = p
 
-        A robot seen at the same place on two steps running, not at its depot, has stopped
-        where no policy with standing orders stops (they wait only at their depots): it is
-        taken for crashed. A wrong guess costs only help it did not need.
-        """
-        t, dt = self.t, self.config.dt
-        near = cKDTree(self.pos).query_ball_point(self.pos[alive], self.config.obs_radius)
-        for i, js in zip(alive, near, strict=True):
-            js = np.asarray([j for j in js if j != i], dtype=np.int64)
-            if len(js) == 0:
-                continue
-            p = self.pos[js]
-            still = (self.last_seen[i, js] >= t - dt - motion.EPS) & (
-                np.abs(self.seen_pos[i, js] - p).max(axis=1) < motion.EPS
-            )
-            away = np.abs(p - self.depots[js]).max(axis=1) > motion.EPS
-            if not self.beacon and self.orders.rally is not None:
-                away &= np.abs(p - self.orders.rally).max(axis=1) > motion.EPS
-            new = js[still & away & ~self.known_crashed[i, js]]
-            if len(new):
-                self.known_crashed[i, new] = True
-                self.crash_t[i] = t
-                self.note_news(i, t)
-            self.last_seen[i, js] = t
-            self.seen_pos[i, js] = p
-
-    def deliver(self, src: np.ndarray, dst: np.ndarray, heard: list[list[int]]) -> None:
-        # everyone sends what it knew before the exchange: the result is order-free
-        known, done, cov = self.known[src].copy(), self.known_done[src].copy(), self.coverage[src]
-        crashed = self.known_crashed[src].copy()
-        claim_by, claim_t = self.claim_by[src].copy(), self.claim_t[src].copy()
-        done_t = self.done_t[src].copy()
-        plans = [tuple(self.plans[s]) for s in src]
-        for k, (s, d) in enumerate(zip(src, dst, strict=True)):
-            heard[d].append(int(s))
-            new = known[k] & ~self.known[d]
-            if new.any():
-                self.known[d] |= new
-                self.note_news(d, self.t)
-            ids = np.flatnonzero(done[k])
-            self._learn_done(d, ids, self.t, done_t[k, ids])
-            np.maximum(self.coverage[d], cov[k], out=self.coverage[d])
-            if (crashed[k] & ~self.known_crashed[d]).any():
-                self.known_crashed[d] |= crashed[k]
-                self.crash_t[d] = self.t
-                self.note_news(d, self.t)
-            # plan versions: (time made, robot id), the greater wins
-            newer = (claim_t[k] > self.claim_t[d]) | (
-                (claim_t[k] == self.claim_t[d]) & (claim_by[k] > self.claim_by[d])
-            )
-            self.claim_by[d, newer] = claim_by[k, newer]
-            self.claim_t[d, newer] = claim_t[k, newer]
-            self.sent_plans[(int(s), int(d))] = plans[k]
+    def receive(self, src, dst, t):
+        # every message carries what its sender knew before the exchange, merged one by one
+        kn = self.knowledge
+        self.heard = [[] for _ in self.plans]
+        rows = {s: kn.message(s) for s in np.unique(src).tolist()}
+        plans = {s: tuple(self.plans[s]) for s in rows}
+        lost = self._targets()
+        for s, d in zip(src.tolist(), dst.tolist(), strict=True):
+            self.heard[d].append(s)
+            self.sent_plans[(s, d)] = plans[s]
+            kn.merge_message(rows[s], d, t)
+        self._note_lost(lost)
 
 
-@pytest.mark.parametrize("policy", ["greedy", "cbba", "roster"])
+@pytest.mark.parametrize("policy", ["greedy", "cbba", "roster", "halo-local"])
 def test_world_matches_reference_loops(policy):
     from halo_vrp.online.world import World
-
-    class LoopWorld(_LoopWorld, World):
-        pass
 
     cfg = SimConfig(8, 60, hidden=0.5, comm_radius=0.25, message_loss=0.3, crash_fraction=0.25)
     pol = get_policy(policy)
     for beacon in (True, False):
-        worlds = [w(cfg, pol, beacon=beacon, trace=True) for w in (World, LoopWorld)]
+        worlds = [World(cfg, pol, beacon=beacon, trace=True) for _ in range(2)]
+        worlds[1].robots = _LoopRobots(cfg, pol, worlds[1].depots, beacon=beacon)
         a, b = (_outcome_fields(w.run()) for w in worlds)
         assert a == b
-        assert worlds[0].news == worlds[1].news
-        assert worlds[0].sweep_start.tolist() == worlds[1].sweep_start.tolist()
+        sweeps = [w.robots.knowledge.sweep_start.tolist() for w in worlds]
+        assert sweeps[0] == sweeps[1]
+
+
+def _random_knowledge(rng, m=7, n=25, cells=9):
+    """A fleet's knowledge in a random but consistent state (done tasks known, bounds on
+    them finite), with ties in claim times."""
+    kn = Knowledge(m, n, cells)
+    kn.known[:] = rng.random((m, n)) < 0.4
+    kn.known_done[:] = kn.known & (rng.random((m, n)) < 0.5)
+    kn.done_t[kn.known_done] = rng.choice([0.3, 0.5, 0.9], size=int(kn.known_done.sum()))
+    kn.coverage[:] = np.where(rng.random((m, cells)) < 0.5, rng.random((m, cells)), -np.inf)
+    kn.known_crashed[:] = rng.random((m, m)) < 0.1
+    claimed = rng.random((m, n)) < 0.5
+    kn.claim_by[claimed] = rng.integers(0, m, size=int(claimed.sum()))
+    kn.claim_t[claimed] = rng.choice([0.1, 0.2], size=int(claimed.sum()))
+    return kn
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_batch_of_messages_merges_as_they_would_one_by_one_in_any_order(seed):
+    rng = np.random.default_rng(seed)
+    m, tau = 7, 0.2
+    kn = _random_knowledge(rng, m)
+    # robots 0-3 wait together and hear each other (a group the batch pools), the others apart
+    pos = np.vstack([np.full((4, 2), 0.5), rng.random((m - 4, 2))])
+    pairs = [(s, d) for s in range(m) for d in range(m) if s != d]
+    pairs = [p for p in pairs if (p[0] < 4 and p[1] < 4) or rng.random() < 0.4]
+    src, dst = (np.array(x, dtype=np.int64) for x in zip(*pairs, strict=True))
+    batch, single = kn.fork(), kn.fork()
+    batch.merge(src, dst, 1.0, pos, tau)
+    messages = {s: kn.message(s) for s in range(m)}
+    for e in rng.permutation(len(src)):
+        single.merge_message(messages[src[e]], dst[e], 1.0)
+    for name in (*knowledge.CARRIED, "crash_t", "sweep_start"):
+        assert np.array_equal(getattr(batch, name), getattr(single, name)), name
 
 
 def test_local_proof_runs_from_the_last_time_a_task_may_have_appeared():
     from halo_vrp.online.world import World
 
     def proof_start(hidden, done_t, crash_t=0.0):
-        world = World(SimConfig(2, 10, hidden=hidden, seed=0), OwnRoute(), beacon=False)
+        robots = World(SimConfig(2, 10, hidden=hidden, seed=0), OwnRoute(), beacon=False).robots
+        kn = robots.knowledge
         known = np.isfinite(done_t)
-        world.known[0], world.known_done[0], world.done_t[0] = known, known, done_t
-        world.crash_t[0] = crash_t
-        return world.proof_start(0)
+        kn.known[0], kn.known_done[0], kn.done_t[0] = known, known, done_t
+        kn.crash_t[0] = crash_t
+        return robots.proof_start(0)
 
     bounds = np.array([0.4, 0.1, 0.9, 0.3] + [np.inf] * 6)
     # nothing hidden: no task can appear after the start, whatever completions it learns of
@@ -479,15 +485,16 @@ def test_messages_carry_when_tasks_were_done():
 
     world = World(SimConfig(3, 10, comm_radius=0.2, seed=0), OwnRoute(), beacon=False)
     world.pos[:] = [0.5, 0.5]
-    world.t = 2.0
-    world.known[0, 4] = world.known_done[0, 4] = True
-    world.done_t[0, 4] = 0.7  # robot 0 did it then
-    world.known[1, 4] = world.known_done[1, 4] = True
-    world.done_t[1, 4] = 1.5  # robot 1 saw it gone then
-    world.communicate(np.arange(3))
+    kn = world.robots.knowledge
+    kn.known[0, 4] = kn.known_done[0, 4] = True
+    kn.done_t[0, 4] = 0.7  # robot 0 did it then
+    kn.known[1, 4] = kn.known_done[1, 4] = True
+    kn.done_t[1, 4] = 1.5  # robot 1 saw it gone then
+    world.robots.move_to(np.arange(3), world.pos)
+    world.robots.receive(*world.radio.deliveries(world.pos, np.arange(3)), 2.0)
     # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
-    assert world.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
-    assert world.known_done[2, 4]
+    assert kn.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
+    assert kn.known_done[2, 4]
 
 
 def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
@@ -529,14 +536,14 @@ def test_a_task_done_outside_the_plan_replans_only_a_policy_that_asks(elsewhere)
             First.calls += 1
             return view.task_ids[:1]  # the lowest known outstanding id
 
-    world = World(SimConfig(2, 10, seed=0), First(), beacon=False)
-    alive, heard = np.arange(2), [[], []]
+    robots = World(SimConfig(2, 10, seed=0), First(), beacon=False).robots
+    kn, alive = robots.knowledge, np.arange(2)
 
     def learn(new=(), done=()):
-        world.known[0, list(new) + list(done)] = True
-        world.known_done[0, list(done)] = True
-        world.decide(alive, heard)
-        return world.plans[0], First.calls
+        kn.known[0, list(new) + list(done)] = True
+        kn.known_done[0, list(done)] = True
+        robots.decide(alive, 0.0)
+        return robots.plans[0], First.calls
 
     assert learn(new=[3, 5, 7]) == ([3], 1)
     assert learn(done=[5]) == ([3], 2 if elsewhere else 1)  # not in the plan
@@ -546,7 +553,7 @@ def test_a_task_done_outside_the_plan_replans_only_a_policy_that_asks(elsewhere)
     # without replans_for_done_elsewhere a busy robot also replans when it learns of a crash
     # (the crashed robot's tasks are free) and when its plan has run out
     calls = First.calls
-    world.known_crashed[0, 1] = True
+    kn.known_crashed[0, 1] = True
     assert learn() == ([7], calls + (not elsewhere))
-    world.plans[0] = []
+    robots.plans[0] = []
     assert learn() == ([] if elsewhere else [7], calls + 2 * (not elsewhere))

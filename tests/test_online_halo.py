@@ -174,8 +174,8 @@ def test_robots_spot_crashed_robots_they_see():
     crashed = np.isfinite(world.crash_times)
     alive = np.flatnonzero(~crashed)
     # every survivor takes the two crashed robots for crashed, and no survivor for crashed
-    assert world.known_crashed[np.ix_(alive, np.flatnonzero(crashed))].all()
-    assert not world.known_crashed[:, alive].any()
+    assert world.robots.knowledge.known_crashed[np.ix_(alive, np.flatnonzero(crashed))].all()
+    assert not world.robots.knowledge.known_crashed[:, alive].any()
 
 
 def _pair_view(robot: int, memory=None, plans=None, ids=range(6)) -> RobotView:
@@ -244,18 +244,19 @@ def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_pl
     def outstanding(plans, done):  # a member that kept its plan still lists what is done since
         return [tuple(x for x in seq if not done[x]) for seq in plans]
 
+    robots, kn = world.robots, world.robots.knowledge
     for _ in range(200):
         world.begin_step()
         for i in range(cfg.num_robots):
-            for j in world.heard[i]:
-                a, b = world.memory[i].get("joint"), world.memory[j].get("joint")
+            for j in robots.heard[i]:
+                a, b = robots.memory[i].get("joint"), robots.memory[j].get("joint")
                 same = all(
                     np.array_equal(x[i], x[j])
-                    for x in (world.known, world.known_done, world.claim_by, world.claim_t)
+                    for x in (kn.known, kn.known_done, kn.claim_by, kn.claim_t)
                 )
                 if a is not None and b is not None and np.array_equal(a[0], b[0]) and same:
                     compared += 1
-                    done = world.known_done[i]
+                    done = kn.known_done[i]
                     assert outstanding(a[1], done) == outstanding(b[1], done), (world.t, i, j)
         if world.end_step() is not None:
             break
@@ -296,12 +297,13 @@ def test_plans_are_claims_passed_on_by_messages():
     cfg = SimConfig(2, 20, comm_radius=1.5, seed=2)
     world = World(cfg, HaloOnline(on_the_way=0), beacon=True)
     world.begin_step()
-    plans = [list(p) for p in world.plans]
+    plans = [list(p) for p in world.robots.plans]
     assert world.end_step() is None
     world.begin_step()
+    claim_by = world.robots.knowledge.claim_by
     for i, j in ((0, 1), (1, 0)):
-        assert plans[j] and (world.claim_by[i, plans[j]] == j).all()
-        assert (world.claim_by[j, plans[j]] == j).all()
+        assert plans[j] and (claim_by[i, plans[j]] == j).all()
+        assert (claim_by[j, plans[j]] == j).all()
 
 
 class _NoRally(HaloOnline):
@@ -339,7 +341,7 @@ def test_a_crashed_robot_in_sight_is_silent():
     scenario = Scenario(depots, tasks, np.array([np.inf, 0.0, np.inf]))  # robot 1 never moves
     world = World(cfg, HaloOnline(prior=None), beacon=True, scenario=scenario)
     world.begin_step()
-    view = world._view(0, np.ones(10, dtype=bool), heard=[])
+    view = world.robots._view(0, np.ones(10, dtype=bool), world.t, np.flatnonzero(world.alive))
     assert not world.alive[1]
     assert view.silent_positions.tolist() == [[0.6, 0.5]]  # robot 2 is out of sight
 
@@ -378,21 +380,22 @@ def test_the_replans_news_outside_the_plan_skips_would_mostly_keep_the_plan():
 
     policy = get_policy("roster")
     world = World(SimConfig(10, 100, seed=3), policy, beacon=True)
-    decide, kept, skipped = world.decide, 0, 0
+    robots, kn = world.robots, world.robots.knowledge
+    decide, kept, skipped = robots.decide, 0, 0
 
-    def replaying(alive, heard):
+    def replaying(alive, t):
         nonlocal kept, skipped
-        news = ((world.known & ~world.known_done) != world.planned_for).any(axis=1)
-        before = list(world.plans)
-        decide(alive, heard)
-        outstanding = world.known & ~world.known_done
+        news = ((kn.known & ~kn.known_done) != robots.planned_for).any(axis=1)
+        before = list(robots.plans)
+        decide(alive, t)
+        outstanding = kn.known & ~kn.known_done
         for i in alive.tolist():
-            if news[i] and before[i] and world.plans[i] is before[i]:
-                view = world._view(i, outstanding[i], heard[i])
+            if news[i] and before[i] and robots.plans[i] is before[i]:
+                view = robots._view(i, outstanding[i], t, alive)
                 view = replace(view, memory=copy.deepcopy(view.memory))
                 skipped += 1
-                kept += policy.plan(view).tolist() == world.plans[i]
+                kept += policy.plan(view).tolist() == robots.plans[i]
 
-    world.decide = replaying
+    robots.decide = replaying
     assert world.run().tasks_completed == 100
     assert skipped > 50 and kept >= 0.85 * skipped, (kept, skipped)

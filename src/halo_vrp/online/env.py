@@ -210,12 +210,15 @@ class HaloParallelEnv(ParallelEnv):
         if not 0 <= action < len(choices):
             return
         i, task = self._index[agent], int(choices[action])
-        self.world.plans[i] = [task, *(j for j in self.world.plans[i] if j != task)]
+        plans = self.world.robots.plans
+        plans[i] = [task, *(j for j in plans[i] if j != task)]
 
     def _observe(self, agent: str) -> dict[str, np.ndarray]:
+        # what the robot knows (the robot side), where robots and tasks are (the world)
         w, cfg, i = self.world, self.config, self._index[agent]
-        robots = [i, *sorted(w.heard[i])[: self.max_robots - 1]]
-        ids = np.flatnonzero(w.known[i] & ~w.known_done[i])
+        kn = w.robots.knowledge
+        robots = [i, *sorted(w.robots.heard[i])[: self.max_robots - 1]]
+        ids = np.flatnonzero(kn.known[i] & ~kn.known_done[i])
         dist = np.hypot(*(w.tasks[ids] - w.pos[i]).T)
         ids = ids[np.argsort(dist, kind="stable")][: self.max_tasks]
         self._choices[agent] = ids

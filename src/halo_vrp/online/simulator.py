@@ -100,7 +100,7 @@ def _run_forked(
 ) -> tuple[Outcome, Outcome]:
     """The beacon world's and the local-rule world's outcomes, the shared prefix run once.
 
-    The two worlds make the same moves until their endings part (``World.endings_parted``: a
+    The two worlds make the same moves until their endings part (``Robots.endings_parted``: a
     robot goes home by the local rule, or waits at a rally point) or the last task is done (the
     beacon ends the mission): the ending only matters there. So one world runs with the local
     rule, keeping a fork of itself from the start of each step; at the first step where the
@@ -114,10 +114,11 @@ def _run_forked(
         before = local.fork()
         local.begin_step()
         outcome = local.end_step()  # the endings may part in either half of the step
-        if local.endings_parted or local.completed == config.num_tasks or outcome is not None:
+        parted = local.robots.endings_parted
+        if parted or local.completed == config.num_tasks or outcome is not None:
             break
         if progress is not None:
             progress(local.t)
-    before.beacon = True
+    before.beacon = before.robots.beacon = True
     with_beacon = before.run()
     return with_beacon, outcome if outcome is not None else local.run()
