@@ -44,7 +44,7 @@ def zeroed_weights(path: Path) -> Path:
 def _run(job: tuple) -> dict:
     row, (m, n, hidden), seed, zeroed = job
     from halo_vrp.online import HaloOnline, SimConfig, simulate
-    from halo_vrp.online.oracle import oracle_result
+    from halo_vrp.online.policies.oracle import oracle_result
 
     cfg = SimConfig(m, n, hidden=hidden, seed=seed)
     if row == "oracle":

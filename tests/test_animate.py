@@ -8,7 +8,7 @@ from PIL import Image
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online import SimConfig, simulate
-from halo_vrp.online.registry import get_policy
+from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.result import Trace, record_frame
 from halo_vrp.online.world import Scenario, World
 from halo_vrp.plotting import animate_run, draw_frame

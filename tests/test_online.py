@@ -6,20 +6,12 @@ import numpy as np
 import pytest
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online import (
-    Greedy,
-    OwnRoute,
-    SimConfig,
-    get_policy,
-    knowledge,
-    motion,
-    scenario,
-    simulate,
-)
+from halo_vrp.online import Greedy, OwnRoute, SimConfig, config, get_policy, simulate
 from halo_vrp.online.contract import RobotView
-from halo_vrp.online.greedy import nearest_chain
-from halo_vrp.online.knowledge import CoverageGrid, Knowledge
-from halo_vrp.online.robots import Robots
+from halo_vrp.online.policies.greedy import nearest_chain
+from halo_vrp.online.robot import knowledge
+from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
+from halo_vrp.online.robot.robots import Robots
 
 SMALL = dict(num_robots=4, num_tasks=30)
 
@@ -148,7 +140,7 @@ def test_unknown_policy():
 
 
 def test_registry_names_build_their_policy():
-    from halo_vrp.online.registry import BENCH_DEFAULT, NAMES, REGISTRY
+    from halo_vrp.online.policies.registry import BENCH_DEFAULT, NAMES, REGISTRY
 
     assert NAMES == (
         "halo", "roster", "halo-local", "own-route", "greedy", "cbba", "ortools-rh",
@@ -247,7 +239,7 @@ def test_cbba_disconnected_robots_plan_alone():
 
 
 def test_cbba_past_awards_stand_unless_it_has_nothing():
-    from halo_vrp.online.cbba import CBBA
+    from halo_vrp.online.policies.cbba import CBBA
 
     tasks = np.array([[0.1, 0.5], [0.9, 0.5], [0.8, 0.6]])
     view = RobotView(
@@ -267,7 +259,7 @@ def test_cbba_past_awards_stand_unless_it_has_nothing():
 
 
 def test_cbba_heads_on_to_the_task_it_was_heading_to():
-    from halo_vrp.online.cbba import CBBA
+    from halo_vrp.online.policies.cbba import CBBA
 
     # alone at (0.5, 0.5), home at (0.1, 0.5): the bundle visits the nearer task 4 first,
     # unless the robot was heading to 5
@@ -368,11 +360,11 @@ class _LoopRobots(Robots):
         for i in np.unique(who):
             mine = ids[who == i]
             st = status[who == i]
-            new = mine[(st == scenario.ACTIVE) & ~kn.known[i, mine]]
+            new = mine[(st == config.ACTIVE) & ~kn.known[i, mine]]
             if len(new):
                 kn.known[i, new] = True
                 kn.note_news(i, t)
-            self._learn_done(i, mine[(st == scenario.DONE) & kn.known[i, mine]], t)
+            self._learn_done(i, mine[(st == config.DONE) & kn.known[i, mine]], t)
 
     def see_robots(self, who, js, positions, t):
         kn, dt = self.knowledge, self.config.dt
@@ -380,12 +372,12 @@ class _LoopRobots(Robots):
             sel = who == i
             seen, p = js[sel], positions[sel]
             if self.orders is not None:
-                still = (kn.last_seen[i, seen] >= t - dt - motion.EPS) & (
-                    np.abs(kn.seen_pos[i, seen] - p).max(axis=1) < motion.EPS
+                still = (kn.last_seen[i, seen] >= t - dt - config.EPS) & (
+                    np.abs(kn.seen_pos[i, seen] - p).max(axis=1) < config.EPS
                 )
-                away = np.abs(p - self.roster[seen]).max(axis=1) > motion.EPS
+                away = np.abs(p - self.roster[seen]).max(axis=1) > config.EPS
                 if not self.beacon and self.orders.rally is not None:
-                    away &= np.abs(p - self.orders.rally).max(axis=1) > motion.EPS
+                    away &= np.abs(p - self.orders.rally).max(axis=1) > config.EPS
                 new = seen[still & away & ~kn.known_crashed[i, seen]]
                 if len(new):
                     kn.known_crashed[i, new] = True
@@ -498,7 +490,7 @@ def test_messages_carry_when_tasks_were_done():
 
 
 def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
-    from halo_vrp.online import world
+    from halo_vrp.online.world import mission as world
 
     cfg = SimConfig(**SMALL)
     need = world.knowledge_bytes(cfg.num_robots, cfg.num_tasks, 1)

@@ -9,9 +9,9 @@ from halo_vrp.baselines.polish import complete_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online import OwnRoute, Scenario, SimConfig, simulate
-from halo_vrp.online import central as central_module
-from halo_vrp.online.central import OrtoolsRH, PolishRH
-from halo_vrp.online.oracle import oracle_instance, oracle_result
+from halo_vrp.online.policies import central as central_module
+from halo_vrp.online.policies.central import OrtoolsRH, PolishRH
+from halo_vrp.online.policies.oracle import oracle_instance, oracle_result
 from halo_vrp.solution import Solution
 
 # a solution cap reached long before the time limit: runs do not depend on the machine's speed

@@ -92,7 +92,7 @@ def _roster_view(time: float, robot: int = 0) -> RobotView:
 
 
 def test_roster_prior_splits_by_owner_then_helps_the_overdue():
-    from halo_vrp.online.prior import roster_prior
+    from halo_vrp.online.policies.prior import roster_prior
 
     policy = HaloOnline()
     prior = roster_prior(np.array([[0.1, 0.1], [0.9, 0.9]]), 4)
@@ -119,7 +119,7 @@ def test_an_idle_robot_takes_the_known_tasks_close_to_it():
 
 
 def test_roster_prior_is_a_partition_and_repeatable():
-    from halo_vrp.online.prior import _prior, roster_prior
+    from halo_vrp.online.policies.prior import _prior, roster_prior
 
     depots = np.random.default_rng(1).random((7, 2))
     pts = np.random.default_rng(2).random((500, 2))
@@ -135,7 +135,7 @@ def test_roster_prior_is_a_partition_and_repeatable():
 def test_roster_owner_is_the_nearest_virtual_task_owner():
     from scipy.spatial import cKDTree
 
-    from halo_vrp.online.prior import roster_prior
+    from halo_vrp.online.policies.prior import roster_prior
 
     prior = roster_prior(np.random.default_rng(3).random((12, 2)), 200)
     pts = np.concatenate([np.random.default_rng(4).random((2000, 2)), [[0, 0], [1, 1], [0, 1]]])
@@ -216,7 +216,7 @@ def test_robots_that_know_alike_plan_alike(prior):
 
 
 def test_a_joint_plan_stands_until_its_pool_gains_a_task(monkeypatch):
-    from halo_vrp.online import halo
+    from halo_vrp.online.policies import halo
 
     calls = []
     routes = halo.joint_routes
@@ -272,7 +272,7 @@ def test_a_handed_over_task_stays_with_its_new_holder():
 
 
 def test_others_tasks_on_the_way_are_taken():
-    from halo_vrp.online.prior import roster_prior
+    from halo_vrp.online.policies.prior import roster_prior
 
     roster = np.array([[0.1, 0.1], [0.9, 0.9]])
     # robot 0 heads home from (0.6, 0.6) to its task at (0.2, 0.2); (0.55, 0.55) lies on the

@@ -14,8 +14,8 @@ from pathlib import Path
 from halo_vrp.errors import HaloError
 
 # the online policy names, oracle included, in the bench's column order (a light import)
-from halo_vrp.online.registry import NAMES as SIM_POLICIES
-from halo_vrp.online.registry import describe as describe_policies
+from halo_vrp.online.policies.registry import NAMES as SIM_POLICIES
+from halo_vrp.online.policies.registry import describe as describe_policies
 
 # halo_vrp.train.RECIPES and halo_vrp.train.reinforce.BASELINES, spelt out to keep torch out of
 # `halo --help` (a test checks that they agree)
@@ -333,7 +333,7 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
 
     want_trace = args.trace is not None or args.gif is not None
     if args.policy == "oracle":
-        from halo_vrp.online.oracle import oracle_result
+        from halo_vrp.online.policies.oracle import oracle_result
 
         result = oracle_result(config, trace=want_trace)
     else:

@@ -1,7 +1,7 @@
 """The paper's baseline: OR-Tools' routing solver with a global span cost on route length.
 
 One vehicle per robot, starting at its location and ending at its depot (offline, and re-solved
-over a receding horizon online: ``halo_vrp.online.central.OrtoolsRH``). Arc costs are the
+over a receding horizon online: ``halo_vrp.online.policies.central.OrtoolsRH``). Arc costs are the
 instance's own times (travel over speed, plus service) scaled to integers; the time dimension's
 global span cost (coefficient 100) makes the longest route dominate the objective. Known to
 leave robots unused on large instances.

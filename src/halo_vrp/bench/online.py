@@ -29,7 +29,7 @@ from halo_vrp.bench import partial as partial_file
 from halo_vrp.bench.engine import make_engine
 from halo_vrp.bench.provenance import header
 from halo_vrp.errors import HaloError
-from halo_vrp.online.registry import BENCH_DEFAULT, NAMES
+from halo_vrp.online.policies.registry import BENCH_DEFAULT, NAMES
 
 FLEETS = ((10, 100), (10, 500), (10, 1000), (50, 1000), (100, 1000))
 HIDDEN = (0.0, 0.25, 0.5)
@@ -110,7 +110,7 @@ def plan_runs(
 def run_one(run: Run) -> dict:
     """Simulate ``run`` and return its CSV row."""
     from halo_vrp.online import SimConfig, get_policy, simulate
-    from halo_vrp.online.oracle import oracle_result
+    from halo_vrp.online.policies.oracle import oracle_result
 
     loss, crash = FAULTS[run.fault]
     config = SimConfig(

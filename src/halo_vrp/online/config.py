@@ -7,6 +7,10 @@ from dataclasses import dataclass
 
 from halo_vrp.errors import HaloError
 
+# a task's state in the world: not yet appeared, outstanding, done (robots see the last two)
+HIDDEN, ACTIVE, DONE = 0, 1, 2
+EPS = 1e-12  # tolerance on times and positions
+
 
 @dataclass(frozen=True)
 class SimConfig:

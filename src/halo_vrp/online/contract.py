@@ -1,8 +1,9 @@
 """The plug-in contract of the online simulator: what a robot plans from, and a policy.
 
 A policy sees only the ego robot's knowledge (``RobotView``) and returns the ego robot's
-tasks in visiting order. The simulator calls it only when that knowledge changes (see
-``halo_vrp.online.robots.Robots.decide``), so a policy may be as slow as a replan budget allows.
+tasks in visiting order. The robot side calls it only when that knowledge changes (see
+``halo_vrp.online.robot.robots.Robots.decide``), so a policy may be as slow as a replan
+budget allows.
 Policies subclass ``Policy`` and override what they need; this module imports no policy.
 """
 

@@ -27,7 +27,7 @@ try:
 except ImportError:  # an optional extra: only this module needs them
     raise HaloError("the PettingZoo environment needs: pip install 'halo-vrp[env]'") from None
 from halo_vrp.online.config import SimConfig
-from halo_vrp.online.own_route import OwnRoute
+from halo_vrp.online.policies.own_route import OwnRoute
 from halo_vrp.online.result import Outcome
 from halo_vrp.online.world import World
 

@@ -9,10 +9,10 @@ import numpy as np
 from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.contract import Policy
-from halo_vrp.online.registry import get_policy
+from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.result import Outcome, SimResult, Trace
-from halo_vrp.online.scenario import Scenario
 from halo_vrp.online.world import World
+from halo_vrp.online.world.scenario import Scenario
 from halo_vrp.threads import pools
 
 
@@ -41,7 +41,7 @@ def simulate(
         The mission.
     policy
         A ``Policy`` or a registered name
-        (``halo_vrp.online.registry``).
+        (``halo_vrp.online.policies.registry``).
     trace
         Keep waypoints and completions (see ``Trace``).
     threads

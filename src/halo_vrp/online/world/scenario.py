@@ -8,9 +8,6 @@ import numpy as np
 
 from halo_vrp.online.config import SimConfig
 
-# a task's status in the world: not yet appeared, outstanding, done
-HIDDEN, ACTIVE, DONE = 0, 1, 2
-
 
 @dataclass(frozen=True)
 class Scenario:

@@ -17,7 +17,7 @@ from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.result import SimResult, Trace
-from halo_vrp.online.scenario import Scenario
+from halo_vrp.online.world.scenario import Scenario
 from halo_vrp.solution import Solution
 
 ORACLE_METHODS = ("best", "halo", "sweep", "ortools", "lkh")

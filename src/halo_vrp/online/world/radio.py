@@ -2,7 +2,7 @@
 
 Every ordered pair of alive robots within ``tau`` is a message, lost with probability ``p``.
 What a message carries and how a receiver merges it is the robot side's
-(``halo_vrp.online.knowledge``).
+(``halo_vrp.online.robot.knowledge``).
 """
 
 from __future__ import annotations

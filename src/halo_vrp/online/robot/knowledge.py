@@ -17,9 +17,8 @@ from itertools import chain
 import numba as nb
 import numpy as np
 
+from halo_vrp.online.config import ACTIVE, DONE, EPS
 from halo_vrp.online.forks import fork
-from halo_vrp.online.motion import EPS
-from halo_vrp.online.scenario import ACTIVE, DONE
 
 
 class CoverageGrid:

@@ -25,7 +25,7 @@ class PolicyEntry:
         One line for help texts and the docs.
     make
         Builds the policy with its shipped settings; ``None`` for a reference that is not a
-        policy (the offline oracle, ``halo_vrp.online.oracle.oracle_result``).
+        policy (the offline oracle, ``halo_vrp.online.policies.oracle.oracle_result``).
     in_default_bench
         Whether ``halo bench online`` runs it unless told otherwise (slow ones are opt-in).
     """
@@ -38,7 +38,7 @@ class PolicyEntry:
 
 def _halo(**kw) -> Callable[[], Policy]:
     def make() -> Policy:
-        from halo_vrp.online.halo import HaloOnline
+        from halo_vrp.online.policies.halo import HaloOnline
 
         return HaloOnline(**kw)
 
@@ -46,31 +46,31 @@ def _halo(**kw) -> Callable[[], Policy]:
 
 
 def _own_route() -> Policy:
-    from halo_vrp.online.own_route import OwnRoute
+    from halo_vrp.online.policies.own_route import OwnRoute
 
     return OwnRoute()
 
 
 def _greedy() -> Policy:
-    from halo_vrp.online.greedy import Greedy
+    from halo_vrp.online.policies.greedy import Greedy
 
     return Greedy()
 
 
 def _cbba() -> Policy:
-    from halo_vrp.online.cbba import CBBA
+    from halo_vrp.online.policies.cbba import CBBA
 
     return CBBA()
 
 
 def _ortools_rh() -> Policy:
-    from halo_vrp.online.central import OrtoolsRH
+    from halo_vrp.online.policies.central import OrtoolsRH
 
     return OrtoolsRH()
 
 
 def _polish_rh() -> Policy:
-    from halo_vrp.online.central import PolishRH
+    from halo_vrp.online.policies.central import PolishRH
 
     return PolishRH()
 
@@ -116,7 +116,7 @@ def get_policy(name: str) -> Policy:
     """A new policy registered as ``name``, with its shipped settings.
 
     Raises ``HaloError`` for an unknown name and for ``"oracle"``, a
-    reference rather than a policy (``halo_vrp.online.oracle.oracle_result``).
+    reference rather than a policy (``halo_vrp.online.policies.oracle.oracle_result``).
     """
     entry = REGISTRY.get(name)
     if entry is None:

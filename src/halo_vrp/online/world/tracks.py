@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-EPS = 1e-12  # tolerance on times and positions
+from halo_vrp.online.config import EPS
 
 
 def extend_track(track: list[tuple[float, float, float]], points: list[tuple[float, float, float]]):

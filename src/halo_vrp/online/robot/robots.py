@@ -17,11 +17,10 @@ import time as clock
 import numpy as np
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online.config import SimConfig
+from halo_vrp.online.config import DONE, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy, RobotView
 from halo_vrp.online.forks import fork
-from halo_vrp.online.knowledge import CoverageGrid, Knowledge
-from halo_vrp.online.scenario import DONE, HIDDEN
+from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
 
 
 def _ids(seq) -> np.ndarray:

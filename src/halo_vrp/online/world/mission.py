@@ -17,7 +17,7 @@ One ``World`` is one mission under one of two endings:
   stops flagged ``"incomplete"``. Either world stops flagged ``"max_time"`` at ``config.max_time``.
 
 The world keeps the truth (where robots and tasks are, what is done, who crashed) and hands
-the robot side (``halo_vrp.online.robots.Robots``) only observations. A step at time ``t``:
+the robot side (``halo_vrp.online.robot.robots.Robots``) only observations. A step at time ``t``:
 crashed robots drop out; every alive robot senses (tasks within ``r``, and the places of known
 tasks now gone), then alive robots within ``tau`` swap what they knew at the start of the
 exchange (each directed message lost with probability ``p``); robots whose knowledge changed
@@ -34,17 +34,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online.config import SimConfig
+from halo_vrp.online.config import ACTIVE, DONE, EPS, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy
 from halo_vrp.online.forks import fork
-from halo_vrp.online.knowledge import CoverageGrid, sightings
-from halo_vrp.online.motion import EPS, cut_track, extend_track, track_length
-from halo_vrp.online.radio import Radio
 from halo_vrp.online.result import Outcome, record_frame
-from halo_vrp.online.robots import Robots
-from halo_vrp.online.scenario import ACTIVE, DONE, HIDDEN, Scenario
-
-__all__ = ["ACTIVE", "DONE", "HIDDEN", "Outcome", "Scenario", "World"]
+from halo_vrp.online.robot.knowledge import CoverageGrid, sightings
+from halo_vrp.online.robot.robots import Robots
+from halo_vrp.online.world.radio import Radio
+from halo_vrp.online.world.scenario import Scenario
+from halo_vrp.online.world.tracks import cut_track, extend_track, track_length
 
 
 def knowledge_bytes(m: int, n: int, cells: int) -> int:

@@ -1,7 +1,7 @@
 """HALO online: each robot allocates what it knows on board, with no central planner.
 
 ``halo``: before the mission every robot computes the same roster prior
-(``halo_vrp.online.prior``), a split of the square among the whole fleet from the published
+(``halo_vrp.online.policies.prior``), a split of the square among the whole fleet from the published
 depots. A task's *holder* is the robot whose plan last held it, as far as the ego robot knows
 (plans are versions ordered by time and robot id; they travel in messages and are passed on,
 ``RobotView.claims``), else its owner in the prior: a handover sticks after the robots part.
@@ -9,8 +9,8 @@ depots. A task's *holder* is the robot whose plan last held it, as far as the eg
 A robot that knows alike with others (its radio neighbours, who just told each other all they
 knew; or, where every robot sees the whole square, every robot it sees) plans jointly with them:
 the group's tasks are shared out by the central reference's polish, run by every member on the
-same inputs (``halo_vrp.online.joint``), and each member executes its own route. While the group
-stays together and nothing new joins its pool, the joint plan stands.
+same inputs (``halo_vrp.online.policies.joint``), and each member executes its own route.
+While the group stays together and nothing new joins its pool, the joint plan stands.
 
 Alone, a robot routes the tasks it holds (position -> share -> depot), plus others' tasks that
 lie on its way (cheapest insertion under ``on_the_way``). It explores only its own part and
@@ -48,9 +48,9 @@ from halo_vrp import traced
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import route_length
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
-from halo_vrp.online.joint import joint_routes, sees_square
-from halo_vrp.online.network import group_split
-from halo_vrp.online.prior import roster_prior
+from halo_vrp.online.policies.joint import joint_routes, sees_square
+from halo_vrp.online.policies.network import group_split
+from halo_vrp.online.policies.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router
 
 

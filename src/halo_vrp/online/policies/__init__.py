@@ -1,0 +1,2 @@
+"""The online policies, each planning one robot's route from its ``RobotView``; ``registry``
+names them."""
