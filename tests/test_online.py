@@ -386,18 +386,16 @@ class _LoopRobots(Robots):
             kn.last_seen[i, seen] = t
             kn.seen_pos[i, seen] = p
 
-    def receive(self, src, dst, t):
-        # every message carries what its sender knew before the exchange, merged one by one
-        kn = self.knowledge
+    def exchange(self, t, src, dst):
+        # every message carries what its sender knew before the exchange, and each receiver
+        # merges its messages one by one, as a robot process does (Robots.message, Robots.hear)
         self.heard = [[] for _ in self.plans]
-        rows = {s: kn.message(s) for s in np.unique(src).tolist()}
-        plans = {s: tuple(self.plans[s]) for s in rows}
-        lost = self._targets()
+        sent = {s: self.message(s) for s in np.unique(src).tolist()}
+        inbox: dict[int, list] = {}
         for s, d in zip(src.tolist(), dst.tolist(), strict=True):
-            self.heard[d].append(s)
-            self.sent_plans[(s, d)] = plans[s]
-            kn.merge_message(rows[s], d, t)
-        self._note_lost(lost)
+            inbox.setdefault(d, []).append(sent[s])
+        for d, received in inbox.items():
+            self.hear(d, t, received)
 
 
 @pytest.mark.parametrize("policy", ["greedy", "cbba", "roster", "halo-local"])
@@ -483,7 +481,7 @@ def test_messages_carry_when_tasks_were_done():
     kn.known[1, 4] = kn.known_done[1, 4] = True
     kn.done_t[1, 4] = 1.5  # robot 1 saw it gone then
     world.robots.move_to(np.arange(3), world.pos)
-    world.robots.receive(*world.radio.deliveries(world.pos, np.arange(3)), 2.0)
+    world.robots.exchange(2.0, *world.radio.deliveries(world.pos, np.arange(3)))
     # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
     assert kn.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
     assert kn.known_done[2, 4]

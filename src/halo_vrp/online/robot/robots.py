@@ -13,6 +13,7 @@ robots, the other rows holding what their last messages said.
 from __future__ import annotations
 
 import time as clock
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,6 +22,31 @@ from halo_vrp.online.config import DONE, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy, RobotView
 from halo_vrp.online.forks import fork
 from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
+
+
+@dataclass(frozen=True)
+class Message:
+    """One robot's message: what it knew before the exchange, its plan and where it is.
+
+    Attributes
+    ----------
+    sender
+        The robot's id.
+    position
+        Shape ``(2,)``.
+    plan
+        Shape ``(p,)``, int64: its current plan, task ids.
+    rows
+        Its ``Knowledge`` rows (``Knowledge.message``).
+    known_xy
+        Shape ``(k, 2)``: where its known tasks are (``rows[0]``'s true entries, ascending).
+    """
+
+    sender: int
+    position: np.ndarray
+    plan: np.ndarray
+    rows: tuple[np.ndarray, ...]
+    known_xy: np.ndarray
 
 
 def _ids(seq) -> np.ndarray:
@@ -89,6 +115,7 @@ class Robots:
         self.sent_plans: dict[tuple[int, int], tuple] = {}  # (sender, receiver) -> plan
         self.heard_sig: list[tuple] = [() for _ in range(m)]
         self.replan_ms: list[float] = []
+        self.replanned: list[int] = []  # who replanned at the last decide, in replan_ms's order
         self.going_home = np.zeros(m, dtype=bool)
         self.endings_parted = False
         self.targets_lost: list[tuple[int, int]] = []
@@ -110,7 +137,34 @@ class Robots:
         crashes by sight, and some policies plan around robots seen but not heard."""
         return self.orders is not None or self.policy.uses_silent
 
+    @property
+    def news(self) -> int:
+        """Learning events so far (``Knowledge.news``); only whether it grew is read."""
+        return self.knowledge.news
+
+    @property
+    def known(self) -> np.ndarray:
+        """Shape ``(M, N)``, bool: the tasks each robot knows (``Knowledge.known``)."""
+        return self.knowledge.known
+
     # ---------------------------------------------------------------- observations
+    def sense(
+        self,
+        t: float,
+        robots: np.ndarray,
+        positions: np.ndarray,
+        tasks: tuple[np.ndarray, ...],
+        others: tuple[np.ndarray, ...] | None,
+    ) -> None:
+        """Robots (shape ``(a,)``) at ``positions`` (shape ``(a, 2)``) sense at ``t``: the
+        tasks in sight (``see_tasks``'s arrays), the robots in sight where they watch them
+        (``see_robots``'s), and the cells around them."""
+        self.move_to(robots, positions)
+        self.see_tasks(*tasks, t)
+        if others is not None:
+            self.see_robots(*others, t)
+        self.see_cells(robots, t)
+
     def move_to(self, robots: np.ndarray, positions: np.ndarray) -> None:
         """Robots (shape ``(a,)``) are at ``positions`` (shape ``(a, 2)``), as they sense."""
         self.pos[robots] = positions
@@ -138,7 +192,7 @@ class Robots:
         """Robots (shape ``(a,)``) see the cells around their positions."""
         self.knowledge.see_cells(robots, self.grid.in_view(self.pos[robots]), t)
 
-    def receive(self, src: np.ndarray, dst: np.ndarray, t: float) -> None:
+    def exchange(self, t: float, src: np.ndarray, dst: np.ndarray) -> None:
         """Message ``e`` from robot ``src[e]`` reached robot ``dst[e]`` (shape ``(E,)`` each):
         what the sender knew before the exchange, and its current plan."""
         self.heard = [[] for _ in self.plans]
@@ -150,6 +204,26 @@ class Robots:
             self.sent_plans[(s, d)] = plans[s]
         lost = self._targets()
         self.knowledge.merge(src, dst, t, self.pos, self.config.comm_radius)
+        self._note_lost(lost)
+
+    def message(self, i: int) -> Message:
+        """Robot ``i``'s message this step (sent after sensing, before the exchange)."""
+        rows = self.knowledge.message(i)
+        known = np.flatnonzero(rows[0])
+        return Message(i, self.pos[i].copy(), _ids(self.plans[i]), rows, self.task_xy[known])
+
+    def hear(self, d: int, t: float, messages: list[Message]) -> None:
+        """Robot ``d`` merges this step's ``messages``, one by one, as they came: what
+        ``exchange`` does for them in one batch."""
+        self.heard[d] = []
+        lost = self._targets([d])
+        for b in messages:
+            s = b.sender
+            self.heard[d].append(s)
+            self.sent_plans[(s, d)] = tuple(b.plan.tolist())
+            self.pos[s] = b.position
+            self.task_xy[np.flatnonzero(b.rows[0])] = b.known_xy
+            self.knowledge.merge_message(b.rows, d, t)
         self._note_lost(lost)
 
     def reached(self, i: int, tasks: list[int], t_done: list[float]) -> None:
@@ -170,11 +244,16 @@ class Robots:
         kn.done_t[robots] = done_time
         self.task_xy[status != HIDDEN] = tasks[status != HIDDEN]
 
-    def _targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The robots with a target, their targets, and whether they knew them done."""
-        head = np.array([p[0] if p else -1 for p in self.plans], dtype=np.int64)
+    def _targets(self, robots=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robots (default: all) with a target, their targets, and whether they knew them
+        done."""
+        plans = self.plans if robots is None else [self.plans[i] for i in robots]
+        head = np.array([p[0] if p else -1 for p in plans], dtype=np.int64)
         mine = np.flatnonzero(head >= 0)
-        return mine, head[mine], self.knowledge.known_done[mine, head[mine]]
+        head = head[mine]
+        if robots is not None:
+            mine = np.asarray(robots, dtype=np.int64)[mine]
+        return mine, head, self.knowledge.known_done[mine, head]
 
     def _note_lost(self, before: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
         mine, head, knew = before
@@ -187,6 +266,7 @@ class Robots:
         that uses them, or at a standing orders' wake time) replan."""
         kn = self.knowledge
         self._sent_memo = {}
+        self.replanned = []
         outstanding = kn.known & ~kn.known_done
         changed = (outstanding != self.planned_for).any(axis=1)
         # a new task; without replans_for_done_elsewhere only that or a planned task gone
@@ -224,6 +304,7 @@ class Robots:
             start = clock.perf_counter()
             plan = np.asarray(self.policy.plan(view), dtype=np.int64)
             self.replan_ms.append(1e3 * (clock.perf_counter() - start))
+            self.replanned.append(int(i))
             if len(np.unique(plan)) != len(plan) or not outstanding[i, plan].all():
                 raise HaloError(f"policy {self.policy.name!r} planned tasks robot {i} cannot do")
             self.plans[i] = plan.tolist()

@@ -87,6 +87,9 @@ class World:
         Record waypoints and completions.
     scenario
         The random draws; sampled from ``config`` when ``None``.
+    robots
+        The robot side; by default every robot's, in this process (``Robots``). A robot
+        process's stand-in (``halo_vrp.online.runtime``) takes the same calls.
 
     Attributes
     ----------
@@ -107,6 +110,7 @@ class World:
         beacon: bool,
         trace: bool = False,
         scenario: Scenario | None = None,
+        robots: Robots | None = None,
     ) -> None:
         self.config, self.policy, self.beacon = config, policy, beacon
         sc = scenario or Scenario.sample(config)
@@ -134,7 +138,7 @@ class World:
         self.at_home = np.zeros(m, dtype=bool)  # home after deciding the mission over
         self.home_time = np.zeros(m)
         self.radio = Radio(config)
-        self.robots = Robots(config, policy, self.depots, beacon=beacon)
+        self.robots = robots or Robots(config, policy, self.depots, beacon=beacon)
         # what the outcome reports
         self.distance = np.zeros(m)
         self.duplicates = 0
@@ -175,10 +179,10 @@ class World:
         self.alive &= self.crash_times > self.t
         alive = np.flatnonzero(self.alive)
         self._alive = alive
-        self._news_before = robots.knowledge.news
-        self.sense(alive)
-        src, dst = self.radio.deliveries(self.pos, alive)
-        robots.receive(src, dst, self.t)
+        self._news_before = robots.news
+        robots.sense(self.t, alive, self.pos[alive], *self._sightings(alive))
+        self._count_taken()
+        robots.exchange(self.t, *self.radio.deliveries(self.pos, alive))
         self._count_taken()
         if self.policy.central:
             # a central planner (e.g. OR-Tools receding horizon) knows every active and done
@@ -187,24 +191,22 @@ class World:
         robots.decide(alive, self.t)
         self.at_home &= robots.going_home  # a robot that leaves home again is not home
 
-    def sense(self, alive: np.ndarray) -> None:
-        """Alive robots (shape ``(a,)``) learn where they are and see, within ``r``: the
-        appeared tasks (active, or done), the robots (when the robot side watches them) and
-        the coverage cells around them."""
-        t, r, robots = self.t, self.config.obs_radius, self.robots
-        robots.move_to(alive, self.pos[alive])
+    def _sightings(self, alive: np.ndarray) -> tuple[tuple, tuple | None]:
+        """What alive robots (shape ``(a,)``) see within ``r``: the appeared tasks, as flat
+        ``(who, task, state, where)`` arrays, and, when the robot side watches them, the robots
+        (``(who, robot, where)``; crashed ones included)."""
+        r = self.config.obs_radius
         who, ids = sightings(self.task_tree.query_ball_point(self.pos[alive], r), alive)
         state = self.status[ids]
         seen = state != HIDDEN
         who, ids, state = who[seen], ids[seen], state[seen]
-        robots.see_tasks(who, ids, state, self.tasks[ids], t)
-        self._count_taken()
-        if robots.watches_robots:
-            who, js = sightings(self._fleet_tree().query_ball_point(self.pos[alive], r), alive)
-            other = js != who
-            who, js = who[other], js[other]
-            robots.see_robots(who, js, self.pos[js], t)
-        robots.see_cells(alive, t)
+        tasks = (who, ids, state, self.tasks[ids])
+        if not self.robots.watches_robots:
+            return tasks, None
+        who, js = sightings(self._fleet_tree().query_ball_point(self.pos[alive], r), alive)
+        other = js != who
+        who, js = who[other], js[other]
+        return tasks, (who, js, self.pos[js])
 
     def _count_taken(self) -> None:
         """Count the targets robots learned done that another robot did."""
@@ -228,7 +230,7 @@ class World:
         """
         cfg = self.config
         # after sensing, messages and replanning, before moving uses the plans up
-        record_frame(self.frames, self.t, self.robots.knowledge.known, self.robots.plans)
+        record_frame(self.frames, self.t, self.robots.known, self.robots.plans)
         arrivals: list[tuple[float, int, int]] = []
         steps = {int(i): self._move(int(i), arrivals) for i in self._alive}
         self._resolve(arrivals)
@@ -259,7 +261,7 @@ class World:
                 target = self.depots[i]
             else:
                 if explore is None:
-                    todo = robots.explore(i, t)
+                    todo = robots.explore(i, self.t)
                     # nothing of its own left to explore before it may roam: it waits
                     if todo is None:
                         explore = robots.wait_point(i)
@@ -324,7 +326,7 @@ class World:
                 return self._outcome(end, "ok")
             else:
                 # every survivor home with tasks left: give up after two steps learning nothing
-                idle = self.robots.knowledge.news == self._news_before
+                idle = self.robots.news == self._news_before
                 self._idle_steps = self._idle_steps + 1 if idle else 0
                 if self._idle_steps >= 2:
                     return self._outcome(float("nan"), "incomplete")
