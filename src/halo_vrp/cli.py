@@ -274,6 +274,60 @@ def _cmd_generate(args: argparse.Namespace) -> None:
     print(f"wrote {len(instances)} instance(s) to {out}")
 
 
+def _robot_ids(text: str) -> list[int]:
+    """``--ids``: ``I`` or ``A-B`` (inclusive)."""
+    first, _, last = text.partition("-")
+    try:
+        a, b = int(first), int(last or first)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes I or A-B, got {text!r}") from None
+    if a < 0 or b < a:
+        raise argparse.ArgumentTypeError(f"takes I or A-B with 0 <= A <= B, got {text!r}")
+    return list(range(a, b + 1))
+
+
+def _cmd_world(args: argparse.Namespace) -> None:
+    from halo_vrp.online.runtime.world_node import world_command
+
+    world_command(args.mission, args.connect, args.json, args.trace)
+
+
+def _cmd_robot(args: argparse.Namespace) -> None:
+    from halo_vrp.online.runtime.mission import Mission
+    from halo_vrp.online.runtime.robot_node import run_robots
+
+    ids = args.ids
+    if ids is None:
+        raise HaloError("name the robots: --id I or --ids A-B")
+    m = Mission.read(args.mission).config.num_robots
+    if max(ids) >= m:
+        raise HaloError(f"robot {max(ids)} is not in a mission of {m} robots")
+    run_robots(args.mission, ids, args.connect)
+
+
+def _cmd_mission(args: argparse.Namespace) -> None:
+    from halo_vrp.online.runtime.launch import run_mission
+    from halo_vrp.online.runtime.mission import Mission
+
+    if not args.lockstep:
+        raise HaloError("only lock-step missions run so far: pass --lockstep")
+    mission = Mission.new(_sim_config(args), args.policy)
+    run_mission(mission, args.json, processes=args.processes, trace_path=args.trace)
+
+
+def _mission_options(p: argparse.ArgumentParser) -> None:
+    """The options of one online mission (``SimConfig``) and its policy."""
+    p.add_argument("--robots", type=_positive_int, required=True)
+    p.add_argument("--tasks", type=_positive_int, required=True)
+    p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
+    p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
+    p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
+    p.add_argument("--policy", choices=SIM_POLICIES, default="roster", help=describe_policies())
+    p.add_argument("--message-loss", type=_unit_float, default=0.0)
+    p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
+    p.add_argument("--seed", type=int, default=0)
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     from halo_vrp.bench.offline import run_offline
 
@@ -312,12 +366,10 @@ def _cmd_train(args: argparse.Namespace) -> None:
             print(f"weights: {final}")
 
 
-def _cmd_simulate(args: argparse.Namespace) -> None:
-    import json
+def _sim_config(args: argparse.Namespace):
+    from halo_vrp.online import SimConfig
 
-    from halo_vrp.online import SimConfig, simulate
-
-    config = SimConfig(
+    return SimConfig(
         num_robots=args.robots,
         num_tasks=args.tasks,
         hidden=args.hidden,
@@ -327,6 +379,14 @@ def _cmd_simulate(args: argparse.Namespace) -> None:
         crash_fraction=args.crash_fraction,
         seed=args.seed,
     )
+
+
+def _cmd_simulate(args: argparse.Namespace) -> None:
+    import json
+
+    from halo_vrp.online import simulate
+
+    config = _sim_config(args)
     if args.gif and not args.gif.endswith(".gif"):
         raise HaloError(f"--gif must name a .gif file, got {args.gif}")
     from tqdm import tqdm
@@ -558,15 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("simulate", help="one online, decentralised mission")
-    p.add_argument("--robots", type=_positive_int, required=True)
-    p.add_argument("--tasks", type=_positive_int, required=True)
-    p.add_argument("--hidden", type=_unit_float, default=0.0, help="share of hidden tasks")
-    p.add_argument("--comm-radius", type=_nonneg_float, default=0.05, help="tau")
-    p.add_argument("--obs-radius", type=_nonneg_float, default=0.3, help="r")
-    p.add_argument("--policy", choices=SIM_POLICIES, default="roster", help=describe_policies())
-    p.add_argument("--message-loss", type=_unit_float, default=0.0)
-    p.add_argument("--crash-fraction", type=_unit_float, default=0.0)
-    p.add_argument("--seed", type=int, default=0)
+    _mission_options(p)
     p.add_argument("--json", required=True, help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
     p.add_argument("--gif", help="also write an animation of the run (.gif)")
@@ -574,6 +626,33 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads", type=_positive_int, default=1, help="numba and torch threads (default: 1)"
     )
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("mission", help="one mission with every robot its own process (Zenoh)")
+    _mission_options(p)
+    p.add_argument("--transport", choices=("zenoh",), default="zenoh")
+    p.add_argument(
+        "--lockstep", action="store_true", help="the world waits for every robot each step"
+    )
+    p.add_argument(
+        "--processes", type=_positive_int, default=10, help="robot processes (default: 10)"
+    )
+    p.add_argument("--json", required=True, help="where the result JSON goes")
+    p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
+    p.set_defaults(func=_cmd_mission)
+
+    p = sub.add_parser("world", help="a mission's world as a process, over Zenoh")
+    p.add_argument("--mission", required=True, help="the mission file")
+    p.add_argument("--connect", required=True, help="Zenoh endpoint, e.g. tcp/127.0.0.1:7447")
+    p.add_argument("--json", required=True, help="where the result JSON goes")
+    p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
+    p.set_defaults(func=_cmd_world)
+
+    p = sub.add_parser("robot", help="some robots of a mission as a process, over Zenoh")
+    p.add_argument("--mission", required=True, help="the mission file")
+    p.add_argument("--id", type=_robot_ids, dest="ids", help="one robot: I")
+    p.add_argument("--ids", type=_robot_ids, help="several robots: A-B")
+    p.add_argument("--connect", required=True, help="Zenoh endpoint, e.g. tcp/127.0.0.1:7447")
+    p.set_defaults(func=_cmd_robot)
 
     p = sub.add_parser("bench", help="benchmark suites")
     bench = p.add_subparsers(dest="bench_kind", required=True)

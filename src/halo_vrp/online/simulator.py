@@ -69,6 +69,14 @@ def simulate(
             with_beacon, local = outcomes
         else:
             with_beacon, local = _run_forked(config, policy, scenario, progress)
+    return combine(config, scenario, with_beacon, local, trace)
+
+
+def combine(
+    config: SimConfig, scenario: Scenario, with_beacon: Outcome, local: Outcome, trace: bool
+) -> SimResult:
+    """One run's result from its two worlds' outcomes (``simulate``'s docstring says which
+    measure comes from which)."""
     main = with_beacon if config.beacon else local
     ms = np.asarray(main.replan_ms)
     return SimResult(

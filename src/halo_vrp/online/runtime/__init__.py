@@ -1,0 +1,7 @@
+"""On board: a mission's world and robots as processes that talk over Zenoh.
+
+The robot side (``halo_vrp.online.robot``) runs unchanged in a robot process
+(``robot_node``); the world process (``world_node``) drives it through a stand-in
+(``stand_in.RemoteRobots``) that turns each step into messages (``schema``). ``launch``
+starts a whole mission on loopback. Needs the ``onboard`` extra (Zenoh, MessagePack).
+"""

@@ -1,0 +1,81 @@
+"""``halo mission``: a Zenoh router on loopback, the world and the robot processes of one
+mission, and the world's result."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from halo_vrp.errors import HaloError
+from halo_vrp.online.runtime.mission import Mission
+from halo_vrp.online.runtime.transport import open_session
+
+
+def free_endpoint() -> str:
+    """A TCP endpoint on 127.0.0.1 that no one listens on (the OS picks the port)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def robot_groups(num_robots: int, processes: int) -> list[tuple[int, int]]:
+    """``processes`` contiguous id ranges ``(first, last)`` covering ``num_robots`` robots."""
+    processes = max(1, min(processes, num_robots))
+    cuts = [round(k * num_robots / processes) for k in range(processes + 1)]
+    return [(a, b - 1) for a, b in zip(cuts, cuts[1:], strict=False)]
+
+
+def run_mission(
+    mission: Mission,
+    json_path: str,
+    *,
+    processes: int,
+    trace_path: str | None = None,
+    timeout: float = 3600.0,
+) -> None:
+    """Start a router, the world and ``processes`` robot processes; wait for the world."""
+    endpoint = free_endpoint()
+    router = open_session(endpoint, mode="router", listen=True)
+    me = [sys.executable, "-m", "halo_vrp"]
+    with tempfile.TemporaryDirectory(prefix="halo-mission-") as tmp:
+        path = Path(tmp) / "mission.json"
+        mission.write(path)
+        world_cmd = [
+            *me,
+            "world",
+            "--mission",
+            str(path),
+            "--connect",
+            endpoint,
+            "--json",
+            json_path,
+        ]
+        if trace_path:
+            world_cmd += ["--trace", trace_path]
+        world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
+        robots = [
+            subprocess.Popen(
+                [*me, "robot", "--mission", str(path), "--ids", f"{a}-{b}", "--connect", endpoint]
+            )
+            for a, b in robot_groups(mission.config.num_robots, processes)
+        ]
+        try:
+            _, err = world.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            world.kill()
+            raise HaloError(f"the world did not finish within {timeout:g} s") from None
+        finally:
+            deadline = time.monotonic() + 10.0
+            for p in robots:
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            router.close()
+    if world.returncode != 0:
+        last = (err or "").strip().splitlines()
+        raise HaloError(f"the world process failed: {last[-1] if last else world.returncode}")

@@ -1,0 +1,182 @@
+"""A robot process: the robot side of some robots of a mission, over Zenoh.
+
+It keeps one ``Robots`` (every robot's rows; its own ones live, each other one holding what
+that robot last sent) and answers the world step by step: observations in, the message to the
+neighbours out; the neighbours' messages in, the plan and intent out.
+"""
+
+from __future__ import annotations
+
+import logging
+import resource
+import sys
+
+import numpy as np
+
+from halo_vrp.online.policies.registry import get_policy
+from halo_vrp.online.robot.robots import Robots
+from halo_vrp.online.runtime.mission import Mission
+from halo_vrp.online.runtime.schema import (
+    MessageError,
+    decode,
+    decode_message,
+    encode,
+    encode_message,
+    end_key,
+    key,
+)
+from halo_vrp.online.runtime.transport import Inbox, open_session
+
+log = logging.getLogger("halo.robot")
+HELLO_EVERY_S = 0.2
+
+
+class RobotNode:
+    """The robots ``ids`` of ``mission``, planning with its policy (module docstring)."""
+
+    def __init__(self, mission: Mission, ids: list[int], session) -> None:
+        self.mission, self.ids, self.session = mission, ids, session
+        cfg = mission.config
+        self.policy = get_policy(mission.policy)
+        self.policy.warm_up()
+        self.answers = {i: session.declare_publisher(key(mission.name, i, "answer")) for i in ids}
+        self.sent = {i: session.declare_publisher(key(mission.name, i, "message")) for i in ids}
+        keys = [key(mission.name, i, topic) for i in ids for topic in ("obs", "inbox")]
+        self.inbox = Inbox(session, [*keys, end_key(mission.name)])
+        self.sides: dict[int, Robots] = {}  # world -> its robot side
+        self.step: tuple[int, int] | None = None
+        self.trace = False
+        self.cells = None
+        self._m, self._n = cfg.num_robots, cfg.num_tasks
+        self._reset_step()
+
+    def hello(self) -> None:
+        """Tell the world these robots listen."""
+        for i in self.ids:
+            self.session.put(key(self.mission.name, i, "hello"), encode("hello", robot=i))
+
+    def _reset_step(self) -> None:
+        self.awake: list[int] = []  # own robots observed this step, ascending
+        self.heard: dict[int, list] = {}
+        self.news: dict[int, int] = {}
+        self.lost: dict[int, list[int]] = {}
+
+    def run(self, idle_timeout: float) -> None:
+        """Say hello until the world speaks, then serve it until it ends the mission (or says
+        nothing for ``idle_timeout`` seconds)."""
+        quiet = 0.0
+        while True:
+            started = self.step is not None
+            sample = self.inbox.get(idle_timeout if started else HELLO_EVERY_S)
+            if sample is None:
+                quiet += HELLO_EVERY_S
+                if started or quiet >= idle_timeout:
+                    log.warning("no word from the world in %g s: stopping", idle_timeout)
+                    return
+                self.hello()
+                continue
+            where, payload = sample
+            if where == end_key(self.mission.name):
+                return
+            topic = where.rsplit("/", 1)[-1]
+            try:
+                data = decode(payload, topic)
+                if topic == "obs":
+                    self._observe(data)
+                else:
+                    self._hear(data)
+            except MessageError as err:
+                log.warning("dropped a message on %s: %s", where, err)
+
+    def _side(self, world: int) -> Robots:
+        if world not in self.sides:
+            cfg = self.mission.config
+            self.sides[world] = Robots(cfg, self.policy, self.mission.roster, beacon=world == 0)
+        return self.sides[world]
+
+    def _observe(self, data: dict) -> None:
+        world, step, i, t = (
+            int(data["world"]),
+            int(data["step"]),
+            int(data["robot"]),
+            float(data["t"]),
+        )
+        if i not in self.answers or world not in (0, 1):
+            raise MessageError(f"obs for robot {i} of world {world}")
+        if (world, step) != self.step:
+            self.step = (world, step)
+            self._reset_step()
+        self.trace = bool(data["trace"])
+        side = self._side(world)
+        if len(data["reached"]):
+            side.reached(i, data["reached"].tolist(), data["reached_t"].tolist())
+        news = side.news
+        ids = data["task_ids"]
+        tasks = (np.full(len(ids), i, np.int64), ids, data["task_states"], data["task_xy"])
+        others = None
+        if side.watches_robots:
+            js = data["robot_ids"]
+            others = (np.full(len(js), i, np.int64), js, data["robot_xy"])
+        side.sense(t, np.array([i]), data["position"][None], tasks, others)
+        self.news[i] = side.news - news
+        self.lost[i] = [j for _, j in side.targets_lost]
+        side.targets_lost.clear()
+        self.awake.append(i)
+        self.sent[i].put(encode_message(side.message(i), world, step, t))
+
+    def _hear(self, data: dict) -> None:
+        world, step, i = int(data["world"]), int(data["step"]), int(data["robot"])
+        if (world, step) != self.step or i not in self.awake:
+            raise MessageError(f"inbox of robot {i} for world {world} step {step} out of turn")
+        side = self.sides[world]
+        blob, lengths = data["blob"].tobytes(), data["lengths"]
+        ends = np.cumsum(lengths)
+        cells = len(side.grid)
+        messages = []
+        for a, b in zip(ends - lengths, ends, strict=True):
+            try:
+                messages.append(decode_message(blob[a:b], self._m, self._n, cells))
+            except MessageError as err:
+                log.warning("robot %d dropped a neighbour's message: %s", i, err)
+        self.heard[i] = messages
+        if len(self.heard) == len(self.awake):
+            self._decide(world, float(data["t"]))
+
+    def _decide(self, world: int, t: float) -> None:
+        """Every robot observed this step has its messages: merge, decide, answer."""
+        side, step = self.sides[world], self.step[1]
+        awake = sorted(self.awake)
+        for i in awake:
+            news = side.news
+            side.hear(i, t, self.heard[i])
+            self.news[i] += side.news - news
+            self.lost[i] += [j for _, j in side.targets_lost]
+            side.targets_lost.clear()
+        side.decide(np.array(awake, dtype=np.int64), t)
+        made = side.replan_ms[len(side.replan_ms) - len(side.replanned) :]
+        times = dict(zip(side.replanned, made, strict=True))
+        cells = len(side.grid)
+        for i in awake:
+            todo = side.explore(i, t)
+            payload = encode(
+                "answer", world=world, step=step, t=t, robot=i, plan=side.plans[i],
+                home=bool(side.going_home[i]), explore=np.zeros(cells, bool) if todo is None
+                else todo, roams=todo is not None, wait=side.wait_point(i), lost=self.lost[i],
+                news=self.news[i], replan_ms=[times[i]] if i in times else [],
+                known=side.known[i] if self.trace else np.zeros(0, bool),
+            )  # fmt: skip
+            self.answers[i].put(payload)
+
+
+def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: float = 60.0):
+    """``halo robot``: serve robots ``ids`` of the mission in ``mission_path``."""
+    mission = Mission.read(mission_path)
+    session = open_session(endpoint)
+    try:
+        node = RobotNode(mission, ids, session)
+        node.hello()  # the world starts once every robot is listening
+        node.run(idle_timeout)
+    finally:
+        session.close()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    print(f"robots {ids[0]}-{ids[-1]}: done, peak memory {peak:.0f} MiB", file=sys.stderr)

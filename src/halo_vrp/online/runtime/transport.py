@@ -1,0 +1,49 @@
+"""Zenoh sessions on loopback, and a subscriber whose samples wait in a queue."""
+
+from __future__ import annotations
+
+import queue
+
+from halo_vrp.errors import HaloError
+
+
+def _zenoh():
+    try:
+        import zenoh
+    except ImportError:  # an optional extra: only the processes of a mission need it
+        raise HaloError("running on robots needs: pip install 'halo-vrp[onboard]'") from None
+    return zenoh
+
+
+def open_session(endpoint: str, *, mode: str = "client", listen: bool = False):
+    """A Zenoh session that connects to ``endpoint`` (``listen``: listens there), with
+    multicast scouting off, so that only the named endpoint is reached."""
+    zenoh = _zenoh()
+    config = zenoh.Config()
+    config.insert_json5("mode", f'"{mode}"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("listen/endpoints" if listen else "connect/endpoints", f'["{endpoint}"]')
+    try:
+        return zenoh.open(config)
+    except Exception as err:  # zenoh raises its own error type for an unreachable endpoint
+        raise HaloError(f"cannot open a Zenoh session at {endpoint}: {err}") from None
+
+
+class Inbox:
+    """The samples of some key expressions, ``(key, payload)`` in arrival order."""
+
+    def __init__(self, session, key_exprs: str | list[str]) -> None:
+        self._queue: queue.Queue = queue.Queue()
+        put = self._queue.put
+        keys = [key_exprs] if isinstance(key_exprs, str) else key_exprs
+        self._subs = [
+            session.declare_subscriber(k, lambda s: put((str(s.key_expr), s.payload.to_bytes())))
+            for k in keys
+        ]
+
+    def get(self, timeout: float | None) -> tuple[str, bytes] | None:
+        """The next sample, or ``None`` after ``timeout`` seconds."""
+        try:
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return None

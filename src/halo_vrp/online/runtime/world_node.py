@@ -1,0 +1,70 @@
+"""The world process: the truth of a mission, its robots in other processes, over Zenoh."""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+from halo_vrp.errors import HaloError
+from halo_vrp.online.policies.registry import get_policy
+from halo_vrp.online.result import SimResult
+from halo_vrp.online.runtime.mission import Mission
+from halo_vrp.online.runtime.schema import MessageError, decode, encode, end_key, key
+from halo_vrp.online.runtime.stand_in import Link, RemoteRobots
+from halo_vrp.online.runtime.transport import Inbox, open_session
+from halo_vrp.online.simulator import combine
+from halo_vrp.online.world.mission import World
+from halo_vrp.online.world.scenario import Scenario
+
+log = logging.getLogger("halo.world")
+
+
+def wait_for_robots(session, mission: Mission, timeout: float) -> None:
+    """Until every robot of the mission said hello (``HaloError`` after ``timeout`` s)."""
+    hellos = Inbox(session, key(mission.name, "*", "hello"))
+    waiting, end = set(range(mission.config.num_robots)), time.monotonic() + timeout
+    while waiting:
+        sample = hellos.get(max(0.0, end - time.monotonic()))
+        if sample is None:
+            raise HaloError(f"robots {sorted(waiting)} did not join within {timeout:g} s")
+        try:
+            waiting.discard(int(decode(sample[1], "hello")["robot"]))
+        except MessageError as err:
+            log.warning("dropped a message on %s: %s", sample[0], err)
+
+
+def run_world(
+    mission: Mission, session, *, trace: bool = False, deadline: float = 30.0
+) -> SimResult:
+    """Run both endings of ``mission`` with its robots in other processes; the same result as
+    ``simulate(mission.config, mission.policy)`` (lock-step)."""
+    cfg = mission.config
+    policy = get_policy(mission.policy)
+    if policy.central:
+        raise HaloError(f"{mission.policy!r} plans for the whole fleet: it does not run on robots")
+    scenario = Scenario.sample(cfg)
+    link = Link(session, mission.name, cfg.num_robots)
+    wait_for_robots(session, mission, timeout=max(deadline, 60.0))
+    outcomes = []
+    for world, beacon in enumerate((True, False)):
+        traced = trace and cfg.beacon == beacon
+        robots = RemoteRobots(link, world, cfg, trace=traced, deadline=deadline)
+        sim = World(cfg, policy, beacon=beacon, trace=traced, scenario=scenario, robots=robots)
+        outcomes.append(sim.run())
+    session.put(end_key(mission.name), encode("end", world=1))
+    return combine(cfg, scenario, *outcomes, trace)
+
+
+def world_command(mission_path: str, endpoint: str, json_path: str, trace_path: str | None):
+    """``halo world``: serve the mission's truth and write its result (and trace)."""
+    mission = Mission.read(mission_path)
+    session = open_session(endpoint)
+    try:
+        result = run_world(mission, session, trace=trace_path is not None)
+    finally:
+        session.close()
+    Path(json_path).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+    if trace_path:
+        result.write_trace(trace_path)
