@@ -26,6 +26,7 @@ nav:
   - The network and its training: model.md
   - The online setting: online.md
   - Benchmarks: benchmarks.md
+  - Running on robots: onboard.md
   - Running on a cluster: cluster.md
   - Design decisions: design.md
   - API reference: api.md

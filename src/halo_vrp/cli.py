@@ -309,10 +309,31 @@ def _cmd_mission(args: argparse.Namespace) -> None:
     from halo_vrp.online.runtime.launch import run_mission
     from halo_vrp.online.runtime.mission import Mission
 
+    mission = Mission.new(_sim_config(args), args.policy, name=args.name)
+    if args.write_mission:
+        mission.write(args.write_mission)
+        print(f"wrote {args.write_mission}")
+        return
+    if args.json is None:
+        raise HaloError("--json is required (or --write-mission)")
     if not args.lockstep:
         raise HaloError("only lock-step missions run so far: pass --lockstep")
-    mission = Mission.new(_sim_config(args), args.policy)
     run_mission(mission, args.json, processes=args.processes, trace_path=args.trace)
+    print(f"wrote {args.json}")
+
+
+def _cmd_router(args: argparse.Namespace) -> None:
+    import time
+
+    from halo_vrp.online.runtime.transport import open_session
+
+    session = open_session(args.listen, mode="router", listen=True)
+    print(f"a Zenoh router listens on {args.listen} (Ctrl-C stops it)")
+    try:
+        while True:
+            time.sleep(3600)
+    finally:
+        session.close()
 
 
 def _mission_options(p: argparse.ArgumentParser) -> None:
@@ -636,9 +657,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--processes", type=_positive_int, default=10, help="robot processes (default: 10)"
     )
-    p.add_argument("--json", required=True, help="where the result JSON goes")
+    p.add_argument("--name", default="mission", help="the key expressions' prefix")
+    p.add_argument("--json", help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
+    p.add_argument(
+        "--write-mission", metavar="FILE", help="only write the mission file for halo world/robot"
+    )
     p.set_defaults(func=_cmd_mission)
+
+    p = sub.add_parser("router", help="a Zenoh router for the world and robot processes")
+    p.add_argument("--listen", default="tcp/127.0.0.1:7447", help="endpoint (default: %(default)s)")
+    p.set_defaults(func=_cmd_router)
 
     p = sub.add_parser("world", help="a mission's world as a process, over Zenoh")
     p.add_argument("--mission", required=True, help="the mission file")

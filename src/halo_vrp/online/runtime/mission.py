@@ -37,6 +37,14 @@ class Mission:
     config: SimConfig
     roster: np.ndarray
 
+    def __post_init__(self) -> None:
+        if not re.fullmatch(r"[A-Za-z0-9_-]+", self.name):
+            raise HaloError(f"mission name {self.name!r}: letters, digits, - and _ only")
+        if np.shape(self.roster) != (self.config.num_robots, 2):
+            raise HaloError(
+                f"a roster of shape {np.shape(self.roster)} for {self.config.num_robots} robots"
+            )
+
     @classmethod
     def new(cls, config: SimConfig, policy: str, name: str = "mission") -> Mission:
         """The mission of ``config`` (its roster from the scenario's draws)."""
@@ -62,12 +70,8 @@ class Mission:
             name, policy = str(doc["name"]), str(doc["policy"])
             config = SimConfig(**doc["config"])
             roster = np.asarray(doc["roster"], dtype=np.float64)
+            return cls(name, policy, config, roster)
         except OSError as err:
             raise HaloError(f"cannot read the mission file {path}: {err.strerror}") from None
         except (ValueError, KeyError, TypeError, HaloError) as err:
             raise HaloError(f"mission file {path}: {err}") from None
-        if not re.fullmatch(r"[A-Za-z0-9_-]+", name):
-            raise HaloError(f"mission file {path}: name {name!r} is not a key expression chunk")
-        if roster.shape != (config.num_robots, 2):
-            raise HaloError(f"mission file {path}: roster of shape {roster.shape}")
-        return cls(name, policy, config, roster)

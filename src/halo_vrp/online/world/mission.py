@@ -189,6 +189,7 @@ class World:
             # task, and each robot's view holds every other alive robot as a neighbour
             robots.tell_everything(alive, self.status, self.done_time, self.tasks)
         robots.decide(alive, self.t)
+        self._count_taken()  # a robot process reports what it learned with its answer
         self.at_home &= robots.going_home  # a robot that leaves home again is not home
 
     def _sightings(self, alive: np.ndarray) -> tuple[tuple, tuple | None]:
