@@ -289,7 +289,7 @@ def _robot_ids(text: str) -> list[int]:
 def _cmd_world(args: argparse.Namespace) -> None:
     from halo_vrp.online.runtime.world_node import world_command
 
-    world_command(args.mission, args.connect, args.json, args.trace)
+    world_command(args.mission, args.connect, args.json, args.trace, args.deadline)
 
 
 def _cmd_robot(args: argparse.Namespace) -> None:
@@ -318,7 +318,9 @@ def _cmd_mission(args: argparse.Namespace) -> None:
         raise HaloError("--json is required (or --write-mission)")
     if not args.lockstep:
         raise HaloError("only lock-step missions run so far: pass --lockstep")
-    run_mission(mission, args.json, processes=args.processes, trace_path=args.trace)
+    run_mission(
+        mission, args.json, processes=args.processes, trace_path=args.trace, deadline=args.deadline
+    )
     print(f"wrote {args.json}")
 
 
@@ -334,6 +336,16 @@ def _cmd_router(args: argparse.Namespace) -> None:
             time.sleep(3600)
     finally:
         session.close()
+
+
+def _deadline_option(p: argparse.ArgumentParser) -> None:
+    from halo_vrp.online.runtime import DEADLINE_S
+
+    p.add_argument(
+        "--deadline", type=_positive_float, default=DEADLINE_S,
+        help="seconds the world waits for a robot each phase; a robot silent that long is "
+        "taken for crashed (default: %(default)s)",
+    )  # fmt: skip
 
 
 def _mission_options(p: argparse.ArgumentParser) -> None:
@@ -658,6 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--processes", type=_positive_int, default=10, help="robot processes (default: 10)"
     )
     p.add_argument("--name", default="mission", help="the key expressions' prefix")
+    _deadline_option(p)
     p.add_argument("--json", help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")
     p.add_argument(
@@ -671,6 +684,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("world", help="a mission's world as a process, over Zenoh")
     p.add_argument("--mission", required=True, help="the mission file")
+    _deadline_option(p)
     p.add_argument("--connect", required=True, help="Zenoh endpoint, e.g. tcp/127.0.0.1:7447")
     p.add_argument("--json", required=True, help="where the result JSON goes")
     p.add_argument("--trace", help="also write every waypoint and completion (JSON)")

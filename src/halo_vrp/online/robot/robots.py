@@ -127,6 +127,13 @@ class Robots:
         self.orders = policy.standing_orders(roster, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
+    # robots in this process answer every step: none goes silent or comes back
+    # (the robot processes' stand-in, halo_vrp.online.runtime.stand_in, has both)
+    silent: frozenset[int] = frozenset()
+
+    def rejoined(self) -> list[int]:
+        return []
+
     def fork(self) -> Robots:
         """An independent copy (the policy shared), to run on from here twice."""
         return fork(self)

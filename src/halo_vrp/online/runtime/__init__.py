@@ -5,3 +5,5 @@ The robot side (``halo_vrp.online.robot``) runs unchanged in a robot process
 (``stand_in.RemoteRobots``) that turns each step into messages (``schema``). ``launch``
 starts a whole mission on loopback. Needs the ``onboard`` extra (Zenoh, MessagePack).
 """
+
+DEADLINE_S = 10.0  # how long the world waits for a robot's message or answer, a phase

@@ -35,6 +35,7 @@ def run_mission(
     *,
     processes: int,
     trace_path: str | None = None,
+    deadline: float | None = None,
     timeout: float = 3600.0,
 ) -> None:
     """Start a router, the world and ``processes`` robot processes; wait for the world."""
@@ -56,6 +57,8 @@ def run_mission(
         ]
         if trace_path:
             world_cmd += ["--trace", trace_path]
+        if deadline is not None:
+            world_cmd += ["--deadline", str(deadline)]
         world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
         robots = [
             subprocess.Popen(

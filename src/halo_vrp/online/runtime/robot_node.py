@@ -170,6 +170,7 @@ class RobotNode:
 
 def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: float = 60.0):
     """``halo robot``: serve robots ``ids`` of the mission in ``mission_path``."""
+    logging.basicConfig(format=f"halo robot {ids[0]}-{ids[-1]}: %(message)s")
     mission = Mission.read(mission_path)
     session = open_session(endpoint)
     try:

@@ -4,12 +4,16 @@
 ``decide``, ``reached``, the plans and intents) and turns each step into messages: every alive
 robot gets its observations, answers with the message it sends its neighbours, gets those of
 its neighbours that the radio delivered, and answers with its plan and intent. Lock-step: the
-world waits for every alive robot (up to ``deadline`` seconds a phase).
+world waits for every alive robot, up to ``deadline`` seconds a phase; a robot that has not
+answered by then (its process killed, its computer down) is silent, and the world takes it for
+crashed where it stands. A silent robot whose process says hello again rejoins at the next
+step, with what its new process knows (nothing, until it hears its neighbours).
 """
 
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 
@@ -40,6 +44,7 @@ class Link:
         self.inbox = [session.declare_publisher(key(mission, i, "inbox")) for i in range(m)]
         self.messages = Inbox(session, key(mission, "*", "message"))
         self.answers = Inbox(session, key(mission, "*", "answer"))
+        self.hellos = Inbox(session, key(mission, "*", "hello"))
 
 
 class RemoteRobots:
@@ -64,6 +69,7 @@ class RemoteRobots:
         self._wait: dict[int, np.ndarray] = {}
         self._reached: dict[int, tuple[list[int], list[float]]] = {}
         self._sent: dict[int, bytes] = {}
+        self.silent: set[int] = set()  # robots that stopped answering
         self.step = -1
 
     def sense(self, t, robots, positions, tasks, others) -> None:
@@ -87,10 +93,25 @@ class RemoteRobots:
             self.link.obs[i].put(payload)
         self._sent = {i: p for i, (_, p) in self._collect("message", robots).items()}
 
+    def rejoined(self) -> list[int]:
+        """Silent robots whose process said hello again since the last call."""
+        back = []
+        while (sample := self.link.hellos.get(0.0)) is not None:
+            try:
+                i = int(decode(sample[1], "hello")["robot"])
+            except MessageError as err:
+                log.warning("dropped a message on %s: %s", sample[0], err)
+                continue
+            if i in self.silent:
+                self.silent.discard(i)
+                back.append(i)
+                log.warning("robot %d rejoined", i)
+        return back
+
     def exchange(self, t, src, dst) -> None:
         """Forward each delivered message to its receiver; every alive robot gets an inbox."""
         for d in self._sent:
-            parts = [self._sent[s] for s in src[dst == d].tolist()]
+            parts = [self._sent[s] for s in src[dst == d].tolist() if s in self._sent]
             lengths = np.array([len(p) for p in parts], dtype=np.int64)
             blob = np.frombuffer(b"".join(parts), dtype=np.uint8)
             payload = encode(
@@ -131,11 +152,17 @@ class RemoteRobots:
         malformed one with a log line)."""
         inbox = self.link.messages if kind == "message" else self.link.answers
         want, got = set(robots.tolist()), {}
+        end = time.monotonic() + self.deadline
         while want - set(got):
-            sample = inbox.get(self.deadline)
+            sample = inbox.get(max(0.0, end - time.monotonic()))
             if sample is None:
                 missing = sorted(want - set(got))
-                raise HaloError(f"robots {missing} sent no {kind} within {self.deadline:g} s")
+                log.warning(
+                    "robots %s sent no %s within %g s: taken for crashed", missing, kind,
+                    self.deadline,
+                )  # fmt: skip
+                self.silent.update(missing)
+                break
             where, payload = sample
             try:
                 data = decode(payload, kind)

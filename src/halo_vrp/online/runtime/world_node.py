@@ -10,8 +10,9 @@ from pathlib import Path
 from halo_vrp.errors import HaloError
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.result import SimResult
+from halo_vrp.online.runtime import DEADLINE_S
 from halo_vrp.online.runtime.mission import Mission
-from halo_vrp.online.runtime.schema import MessageError, decode, encode, end_key, key
+from halo_vrp.online.runtime.schema import MessageError, decode, encode, end_key
 from halo_vrp.online.runtime.stand_in import Link, RemoteRobots
 from halo_vrp.online.runtime.transport import Inbox, open_session
 from halo_vrp.online.simulator import combine
@@ -21,9 +22,8 @@ from halo_vrp.online.world.scenario import Scenario
 log = logging.getLogger("halo.world")
 
 
-def wait_for_robots(session, mission: Mission, timeout: float) -> None:
+def wait_for_robots(hellos: Inbox, mission: Mission, timeout: float) -> None:
     """Until every robot of the mission said hello (``HaloError`` after ``timeout`` s)."""
-    hellos = Inbox(session, key(mission.name, "*", "hello"))
     waiting, end = set(range(mission.config.num_robots)), time.monotonic() + timeout
     while waiting:
         sample = hellos.get(max(0.0, end - time.monotonic()))
@@ -36,17 +36,18 @@ def wait_for_robots(session, mission: Mission, timeout: float) -> None:
 
 
 def run_world(
-    mission: Mission, session, *, trace: bool = False, deadline: float = 30.0
+    mission: Mission, session, *, trace: bool = False, deadline: float = DEADLINE_S
 ) -> SimResult:
     """Run both endings of ``mission`` with its robots in other processes; the same result as
-    ``simulate(mission.config, mission.policy)`` (lock-step)."""
+    ``simulate(mission.config, mission.policy)`` (lock-step) while every robot answers within
+    ``deadline`` seconds a phase (``halo_vrp.online.runtime.stand_in``)."""
     cfg = mission.config
     policy = get_policy(mission.policy)
     if policy.central:
         raise HaloError(f"{mission.policy!r} plans for the whole fleet: it does not run on robots")
     scenario = Scenario.sample(cfg)
     link = Link(session, mission.name, cfg.num_robots)
-    wait_for_robots(session, mission, timeout=max(deadline, 60.0))
+    wait_for_robots(link.hellos, mission, timeout=max(deadline, 60.0))
     outcomes = []
     for world, beacon in enumerate((True, False)):
         traced = trace and cfg.beacon == beacon
@@ -57,12 +58,15 @@ def run_world(
     return combine(cfg, scenario, *outcomes, trace)
 
 
-def world_command(mission_path: str, endpoint: str, json_path: str, trace_path: str | None):
+def world_command(
+    mission_path: str, endpoint: str, json_path: str, trace_path: str | None, deadline: float
+) -> None:
     """``halo world``: serve the mission's truth and write its result (and trace)."""
+    logging.basicConfig(format="halo world: %(message)s")
     mission = Mission.read(mission_path)
     session = open_session(endpoint)
     try:
-        result = run_world(mission, session, trace=trace_path is not None)
+        result = run_world(mission, session, trace=trace_path is not None, deadline=deadline)
     finally:
         session.close()
     Path(json_path).write_text(json.dumps(result.to_dict(), indent=2) + "\n")

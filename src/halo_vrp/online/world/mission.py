@@ -115,7 +115,8 @@ class World:
         self.config, self.policy, self.beacon = config, policy, beacon
         sc = scenario or Scenario.sample(config)
         m, n = config.num_robots, config.num_tasks
-        self.depots, self.tasks, self.crash_times = sc.depots, sc.tasks, sc.crash_times
+        self.depots, self.tasks = sc.depots, sc.tasks
+        self.crash_times = sc.crash_times.copy()  # a silent robot process crashes its robot
         self.grid = CoverageGrid(config.obs_radius)
         need, have = knowledge_bytes(m, n, len(self.grid)), available_bytes()
         if need > have:
@@ -176,11 +177,15 @@ class World:
         is exactly ``begin_step`` then ``end_step`` until the latter returns an outcome.
         """
         robots = self.robots
+        for i in robots.rejoined():  # a robot process restarted after it went silent
+            self.crash_times[i] = np.inf
+            self.alive[i] = True
         self.alive &= self.crash_times > self.t
         alive = np.flatnonzero(self.alive)
         self._alive = alive
         self._news_before = robots.news
         robots.sense(self.t, alive, self.pos[alive], *self._sightings(alive))
+        alive = self._silence(alive)
         self._count_taken()
         robots.exchange(self.t, *self.radio.deliveries(self.pos, alive))
         self._count_taken()
@@ -189,8 +194,20 @@ class World:
             # task, and each robot's view holds every other alive robot as a neighbour
             robots.tell_everything(alive, self.status, self.done_time, self.tasks)
         robots.decide(alive, self.t)
+        self._silence(alive)
         self._count_taken()  # a robot process reports what it learned with its answer
         self.at_home &= robots.going_home  # a robot that leaves home again is not home
+
+    def _silence(self, alive: np.ndarray) -> np.ndarray:
+        """The alive robots but those that went silent (their processes stopped answering,
+        ``robots.silent``): those crash now, where they stand."""
+        gone = [i for i in self.robots.silent if self.alive[i]]
+        if not gone:
+            return alive
+        self.crash_times[gone] = self.t
+        self.alive[gone] = False
+        self._alive = np.flatnonzero(self.alive)
+        return self._alive
 
     def _sightings(self, alive: np.ndarray) -> tuple[tuple, tuple | None]:
         """What alive robots (shape ``(a,)``) see within ``r``: the appeared tasks, as flat
