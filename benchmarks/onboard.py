@@ -9,6 +9,9 @@ Three parts, each mission on loopback with a Zenoh router, the world and the rob
   ``halo simulate``'s for the same options, and both wall times;
 - ``fleet``: (100, 1000), seed 0, ``own-route``, 100 robots in 10 processes: tasks done, and
   each robot process's peak memory as it reports it;
+- ``realtime``: (10, 100), seed 0, ``own-route`` and ``halo``, 10 processes, 10 steps a
+  second: tasks done, makespans beside lock-step's, and the latency from the world sending a
+  robot its inbox (its neighbours' messages) to taking its answer (its plan), p50 and p95;
 - ``faults``: (10, 100), seed 0, ``own-route``, 10 processes: ``kill -9`` of robots 3 and 7
   once the mission's clock passes 0.9 (a third of its makespan), robot 7's process started
   again at 1.2: tasks done, duplicate arrivals, what the world logged.
@@ -44,14 +47,18 @@ def _without_times(d: dict) -> dict:
     return {k: v for k, v in d.items() if k not in ("replan_ms_mean", "replan_ms_p95")}
 
 
-def mission(config: SimConfig, policy: str, processes: int, tmp: Path, faults=None) -> dict:
-    """Run one mission by hand; ``faults``: ``(t_kill, robots, t_back, robot)``."""
+def mission(
+    config: SimConfig, policy: str, processes: int, tmp: Path, faults=None, hz: float | None = None
+) -> dict:
+    """Run one mission by hand (lock-step, or ``hz`` steps a second); ``faults``: ``(t_kill,
+    robots, t_back, robot)``."""
     Mission.new(config, policy, name="bench").write(tmp / "m.json")
     endpoint = free_endpoint()
     router = open_session(endpoint, mode="router", listen=True)
     world = subprocess.Popen(
         [*HALO, "world", "--mission", str(tmp / "m.json"), "--connect", endpoint,
-         "--json", str(tmp / "run.json"), "--trace", str(tmp / "trace.json"), "--deadline", "5"],
+         "--json", str(tmp / "run.json"), "--trace", str(tmp / "trace.json"), "--deadline", "5",
+         *(["--lockstep"] if hz is None else ["--hz", str(hz)])],
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
@@ -101,9 +108,10 @@ def mission(config: SimConfig, policy: str, processes: int, tmp: Path, faults=No
     if world.returncode != 0:
         raise SystemExit(f"the world failed: {world_log.strip().splitlines()[-1:]}")
     events += [line for line in world_log.splitlines() if "crashed" in line or "rejoined" in line]
+    latency = [line for line in world_log.splitlines() if "latency" in line]
     result = json.loads((tmp / "run.json").read_text())
     return dict(result=result, trace=json.loads((tmp / "trace.json").read_text()), wall_s=wall,
-                peaks_mib=peaks, events=events)  # fmt: skip
+                peaks_mib=peaks, events=events, latency=latency)  # fmt: skip
 
 
 def simulated(config: SimConfig, policy: str, tmp: Path) -> dict:
@@ -160,6 +168,27 @@ def part_fleet(rows: list, lines: list) -> None:
     print(lines[-2], flush=True)
 
 
+def part_realtime(rows: list, lines: list) -> None:
+    lines += ["## Real time: (10, 100), 10 steps a second, 10 robot processes", "",
+              "| policy | tasks done | makespan | lock-step | without the beacon | lock-step "
+              "| answer latency |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for policy in ("own-route", "halo"):
+        config = SimConfig(10, 100, seed=0)
+        with tempfile.TemporaryDirectory() as tmp:
+            got = mission(config, policy, 10, Path(tmp), hz=10.0)
+            ref = mission(config, policy, 10, Path(tmp))
+        r, q = got["result"], ref["result"]
+        late = got["latency"][0].split(": ", 1)[-1] if got["latency"] else "none"
+        rows.append(dict(part="realtime", policy=policy, result=_without_times(r), latency=late))
+        lines.append(
+            f"| {policy} | {r['tasks_completed']} of {r['tasks_total']} | {r['makespan']:.4f} | "
+            f"{q['makespan']:.4f} | {r['makespan_local']:.4f} | {q['makespan_local']:.4f} | "
+            f"{late} |"
+        )
+        print(lines[-1], flush=True)
+    lines.append("")
+
+
 def part_faults(rows: list, lines: list) -> None:
     config = SimConfig(10, 100, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -176,7 +205,12 @@ def part_faults(rows: list, lines: list) -> None:
     print("\n".join(lines[-4:]), flush=True)
 
 
-PARTS = {"lockstep": part_lockstep, "fleet": part_fleet, "faults": part_faults}
+PARTS = {
+    "lockstep": part_lockstep,
+    "fleet": part_fleet,
+    "realtime": part_realtime,
+    "faults": part_faults,
+}
 
 
 def main() -> None:

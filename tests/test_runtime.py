@@ -126,7 +126,7 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     spam.start()
     session = open_session(endpoint)
     try:
-        result = run_world(mission, session, trace=True, deadline=60.0)
+        result, _ = run_world(mission, session, trace=True, deadline=60.0)
     finally:
         stop.set()
         spam.join()
@@ -140,9 +140,89 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     assert any("dropped a message" in log for log in logs)
 
 
+def _robot(path, i, endpoint):
+    cmd = [sys.executable, "-m", "halo_vrp", "robot", "--mission", str(path), "--id", str(i),
+           "--connect", endpoint]  # fmt: skip
+    return subprocess.Popen(cmd, stderr=subprocess.DEVNULL)
+
+
+@pytest.mark.slow
+def test_a_killed_robot_process_is_a_crash_and_a_restarted_one_rejoins(tmp_path, caplog):
+    from halo_vrp.online.runtime.transport import Inbox, open_session
+    from halo_vrp.online.runtime.world_node import run_world
+
+    config = SimConfig(3, 20, comm_radius=0.3, seed=1)
+    mission = Mission.new(config, "own-route", name="faults")
+    mission.write(tmp_path / "m.json")
+    endpoint = free_endpoint()
+    router = open_session(endpoint, mode="router", listen=True)
+    procs = {i: _robot(tmp_path / "m.json", i, endpoint) for i in range(3)}
+    session = open_session(endpoint)
+    clock = Inbox(session, schema.key("faults", 0, "obs"))
+
+    def saboteur():  # kill -9 robot 1 at t >= 0.5, start it again at t >= 0.8
+        stage = 0
+        while stage < 2 and (sample := clock.get(30.0)) is not None:
+            t = float(decode(sample[1], "obs")["t"])
+            if stage == 0 and t >= 0.5:
+                procs[1].kill()
+                stage = 1
+            elif stage == 1 and t >= 0.8:
+                procs[1] = _robot(tmp_path / "m.json", 1, endpoint)
+                stage = 2
+
+    thread = threading.Thread(target=saboteur)
+    thread.start()
+    try:
+        with caplog.at_level("WARNING", logger="halo.world"):
+            result, _ = run_world(mission, session, deadline=2.0)
+    finally:
+        thread.join()
+        session.close()
+        for p in procs.values():
+            p.wait(timeout=30)
+        router.close()
+    assert result.tasks_completed == 20 and result.complete
+    assert "robots [1] silent for 2 s: taken for crashed" in caplog.text
+    assert "robot 1 rejoined" in caplog.text
+
+
+@pytest.mark.slow
+def test_a_real_time_mission_completes():
+    from halo_vrp.online.runtime.transport import open_session
+    from halo_vrp.online.runtime.world_node import run_world
+
+    mission = Mission.new(SimConfig(3, 15, seed=4), "greedy", name="rt")
+    endpoint = free_endpoint()
+    router = open_session(endpoint, mode="router", listen=True)
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "halo_vrp", "robot", "--mission", str(path),
+                          "--ids", "0-2", "--connect", endpoint], stderr=subprocess.DEVNULL)
+        for path in [_written(mission)]
+    ]  # fmt: skip
+    session = open_session(endpoint)
+    try:
+        result, latency = run_world(mission, session, hz=50.0)
+    finally:
+        session.close()
+        procs[0].wait(timeout=30)
+        router.close()
+    assert result.tasks_completed == 15 and result.complete
+    assert len(latency) > 0
+
+
+def _written(mission: Mission):
+    import tempfile
+    from pathlib import Path
+
+    path = Path(tempfile.mkdtemp()) / "m.json"
+    mission.write(path)
+    return path
+
+
 @pytest.mark.slow
 def test_halo_mission_writes_what_halo_simulate_writes(tmp_path):
     config = SimConfig(3, 15, seed=4)
-    run_mission(Mission.new(config, "greedy"), str(tmp_path / "run.json"), processes=2)
+    run_mission(Mission.new(config, "greedy"), str(tmp_path / "run.json"), processes=2, hz=None)
     got = json.loads((tmp_path / "run.json").read_text())
     assert _without_times(got) == _without_times(simulate(config, "greedy").to_dict())

@@ -287,9 +287,18 @@ def _robot_ids(text: str) -> list[int]:
 
 
 def _cmd_world(args: argparse.Namespace) -> None:
+    import numpy as np
+
     from halo_vrp.online.runtime.world_node import world_command
 
-    world_command(args.mission, args.connect, args.json, args.trace, args.deadline)
+    hz = None if args.lockstep else args.hz
+    latency = world_command(args.mission, args.connect, args.json, args.trace, args.deadline, hz)
+    print(f"wrote {args.json}", file=sys.stderr)
+    if hz is not None and latency:
+        p50, p95 = np.percentile(latency, [50, 95])
+        print(
+            f"answer latency (inbox to plan): p50 {p50:.1f} ms, p95 {p95:.1f} ms", file=sys.stderr
+        )
 
 
 def _cmd_robot(args: argparse.Namespace) -> None:
@@ -316,12 +325,11 @@ def _cmd_mission(args: argparse.Namespace) -> None:
         return
     if args.json is None:
         raise HaloError("--json is required (or --write-mission)")
-    if not args.lockstep:
-        raise HaloError("only lock-step missions run so far: pass --lockstep")
+    hz = None if args.lockstep else args.hz
     run_mission(
-        mission, args.json, processes=args.processes, trace_path=args.trace, deadline=args.deadline
-    )
-    print(f"wrote {args.json}")
+        mission, args.json, processes=args.processes, trace_path=args.trace,
+        deadline=args.deadline, hz=hz,
+    )  # fmt: skip
 
 
 def _cmd_router(args: argparse.Namespace) -> None:
@@ -339,7 +347,17 @@ def _cmd_router(args: argparse.Namespace) -> None:
 
 
 def _deadline_option(p: argparse.ArgumentParser) -> None:
+    """The world's pace: lock-step or a tick rate, and how long a robot may stay silent."""
     from halo_vrp.online.runtime import DEADLINE_S
+
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument(
+        "--lockstep", action="store_true", help="the world waits for every robot each step"
+    )
+    pace.add_argument(
+        "--hz", type=_positive_float, default=10.0,
+        help="real time: steps a second; a late robot keeps its last plan (default: %(default)s)",
+    )  # fmt: skip
 
     p.add_argument(
         "--deadline", type=_positive_float, default=DEADLINE_S,
@@ -663,9 +681,6 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("mission", help="one mission with every robot its own process (Zenoh)")
     _mission_options(p)
     p.add_argument("--transport", choices=("zenoh",), default="zenoh")
-    p.add_argument(
-        "--lockstep", action="store_true", help="the world waits for every robot each step"
-    )
     p.add_argument(
         "--processes", type=_positive_int, default=10, help="robot processes (default: 10)"
     )

@@ -234,13 +234,14 @@ class Robots:
         self._note_lost(lost)
 
     def reached(self, i: int, tasks: list[int], t_done: list[float]) -> None:
-        """Robot ``i`` reached ``tasks`` (the head of its plan, in order) at ``t_done``: done,
-        by it or by another robot before it."""
+        """Robot ``i`` reached ``tasks`` at ``t_done``: done, by it or by another robot before
+        it; they leave its plan."""
         for j, t in zip(tasks, t_done, strict=True):
             self.knowledge.did(i, j, t)
             self.planned_for[i, j] = False
         self._did[i] = True
-        self.plans[i] = self.plans[i][len(tasks) :]
+        done = set(tasks)  # the head of the plan, unless the world moved it on an older one
+        self.plans[i] = [j for j in self.plans[i] if j not in done]
 
     def tell_everything(self, robots: np.ndarray, status: np.ndarray, done_time, tasks) -> None:
         """A central planner's robots know every task's state (shape ``(N,)``), when each was

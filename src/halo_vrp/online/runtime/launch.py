@@ -36,9 +36,11 @@ def run_mission(
     processes: int,
     trace_path: str | None = None,
     deadline: float | None = None,
+    hz: float | None = None,
     timeout: float = 3600.0,
 ) -> None:
-    """Start a router, the world and ``processes`` robot processes; wait for the world."""
+    """Start a router, the world and ``processes`` robot processes; wait for the world (its
+    own output, the answers' latency in real time, goes to this process's stderr)."""
     endpoint = free_endpoint()
     router = open_session(endpoint, mode="router", listen=True)
     me = [sys.executable, "-m", "halo_vrp"]
@@ -59,6 +61,7 @@ def run_mission(
             world_cmd += ["--trace", trace_path]
         if deadline is not None:
             world_cmd += ["--deadline", str(deadline)]
+        world_cmd += ["--lockstep"] if hz is None else ["--hz", str(hz)]
         world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
         robots = [
             subprocess.Popen(
@@ -79,6 +82,8 @@ def run_mission(
                 except subprocess.TimeoutExpired:
                     p.kill()
             router.close()
+    lines = (err or "").strip().splitlines()
     if world.returncode != 0:
-        last = (err or "").strip().splitlines()
-        raise HaloError(f"the world process failed: {last[-1] if last else world.returncode}")
+        raise HaloError(f"the world process failed: {lines[-1] if lines else world.returncode}")
+    for line in lines:
+        print(line, file=sys.stderr)

@@ -127,7 +127,7 @@ class RobotNode:
     def _hear(self, data: dict) -> None:
         world, step, i = int(data["world"]), int(data["step"]), int(data["robot"])
         if (world, step) != self.step or i not in self.awake:
-            raise MessageError(f"inbox of robot {i} for world {world} step {step} out of turn")
+            return  # an earlier step's, in real time: that step is over
         side = self.sides[world]
         blob, lengths = data["blob"].tobytes(), data["lengths"]
         ends = np.cumsum(lengths)

@@ -36,11 +36,17 @@ def wait_for_robots(hellos: Inbox, mission: Mission, timeout: float) -> None:
 
 
 def run_world(
-    mission: Mission, session, *, trace: bool = False, deadline: float = DEADLINE_S
-) -> SimResult:
-    """Run both endings of ``mission`` with its robots in other processes; the same result as
-    ``simulate(mission.config, mission.policy)`` (lock-step) while every robot answers within
-    ``deadline`` seconds a phase (``halo_vrp.online.runtime.stand_in``)."""
+    mission: Mission,
+    session,
+    *,
+    trace: bool = False,
+    deadline: float = DEADLINE_S,
+    hz: float | None = None,
+) -> tuple[SimResult, list[float]]:
+    """Run both endings of ``mission`` with its robots in other processes, lock-step or at
+    ``hz`` steps a second (``halo_vrp.online.runtime.stand_in``). Lock-step gives the result of
+    ``simulate(mission.config, mission.policy)`` while every robot answers within ``deadline``
+    seconds a phase. Also returns every answer's latency (inbox sent to answer taken), ms."""
     cfg = mission.config
     policy = get_policy(mission.policy)
     if policy.central:
@@ -48,27 +54,36 @@ def run_world(
     scenario = Scenario.sample(cfg)
     link = Link(session, mission.name, cfg.num_robots)
     wait_for_robots(link.hellos, mission, timeout=max(deadline, 60.0))
-    outcomes = []
+    outcomes, latency = [], []
     for world, beacon in enumerate((True, False)):
         traced = trace and cfg.beacon == beacon
-        robots = RemoteRobots(link, world, cfg, trace=traced, deadline=deadline)
+        robots = RemoteRobots(link, world, cfg, trace=traced, deadline=deadline, hz=hz)
         sim = World(cfg, policy, beacon=beacon, trace=traced, scenario=scenario, robots=robots)
         outcomes.append(sim.run())
+        latency += robots.latency_ms
     session.put(end_key(mission.name), encode("end", world=1))
-    return combine(cfg, scenario, *outcomes, trace)
+    return combine(cfg, scenario, *outcomes, trace), latency
 
 
 def world_command(
-    mission_path: str, endpoint: str, json_path: str, trace_path: str | None, deadline: float
-) -> None:
-    """``halo world``: serve the mission's truth and write its result (and trace)."""
+    mission_path: str,
+    endpoint: str,
+    json_path: str,
+    trace_path: str | None,
+    deadline: float,
+    hz: float | None,
+) -> list[float]:
+    """``halo world``: serve the mission's truth and write its result (and trace); returns the
+    answers' latencies (``run_world``)."""
     logging.basicConfig(format="halo world: %(message)s")
     mission = Mission.read(mission_path)
     session = open_session(endpoint)
     try:
-        result = run_world(mission, session, trace=trace_path is not None, deadline=deadline)
+        traced = trace_path is not None
+        result, latency = run_world(mission, session, trace=traced, deadline=deadline, hz=hz)
     finally:
         session.close()
     Path(json_path).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+    return latency
     if trace_path:
         result.write_trace(trace_path)
