@@ -44,12 +44,10 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from halo_vrp import traced
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import route_length
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
 from halo_vrp.online.policies.joint import joint_routes, sees_square
-from halo_vrp.online.policies.network import group_split
 from halo_vrp.online.policies.prior import roster_prior
 from halo_vrp.routing import NumbaRouter, Router
 
@@ -196,6 +194,8 @@ class HaloOnline(Policy):
         """Load and trace the weights and compile the router and the polish before any replan
         is timed."""
         if self.prior is None:
+            from halo_vrp import traced  # torch: only a policy that runs the network needs it
+
             traced.warm_up(self.weights)
         view = RobotView(
             time=0.0,
@@ -226,6 +226,8 @@ class HaloOnline(Policy):
         ``1 + j`` its neighbour ``j``."""
         starts = np.concatenate([view.position[None], view.neighbour_positions])
         ends = np.concatenate([view.depot[None], view.neighbour_depots])
+        from halo_vrp.online.policies.network import group_split
+
         return group_split(self.weights, starts, ends, view.task_positions)
 
     def standing_orders(

@@ -89,9 +89,10 @@ class RobotNode:
                 log.warning("dropped a message on %s: %s", where, err)
 
     def _side(self, world: int) -> Robots:
+        """World ``world``'s robot side; the world before it is over and let go."""
         if world not in self.sides:
             cfg = self.mission.config
-            self.sides[world] = Robots(cfg, self.policy, self.mission.roster, beacon=world == 0)
+            self.sides = {world: Robots(cfg, self.policy, self.mission.roster, beacon=world == 0)}
         return self.sides[world]
 
     def _observe(self, data: dict) -> None:

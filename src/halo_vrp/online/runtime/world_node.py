@@ -84,6 +84,6 @@ def world_command(
     finally:
         session.close()
     Path(json_path).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
-    return latency
     if trace_path:
         result.write_trace(trace_path)
+    return latency
