@@ -223,6 +223,11 @@ def _written(mission: Mission):
 @pytest.mark.slow
 def test_halo_mission_writes_what_halo_simulate_writes(tmp_path):
     config = SimConfig(3, 15, seed=4)
-    run_mission(Mission.new(config, "greedy"), str(tmp_path / "run.json"), processes=2, hz=None)
+    run_mission(
+        Mission.new(config, "greedy"), str(tmp_path / "run.json"), processes=2, hz=None,
+        trace_path=str(tmp_path / "trace.json"),
+    )  # fmt: skip
     got = json.loads((tmp_path / "run.json").read_text())
-    assert _without_times(got) == _without_times(simulate(config, "greedy").to_dict())
+    reference = simulate(config, "greedy", trace=True)
+    assert _without_times(got) == _without_times(reference.to_dict())
+    assert json.loads((tmp_path / "trace.json").read_text()) == reference.trace.to_dict()

@@ -11,7 +11,6 @@ import numpy as np
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
-from halo_vrp.online.world.scenario import Scenario
 
 FORMAT = 1
 
@@ -48,6 +47,9 @@ class Mission:
     @classmethod
     def new(cls, config: SimConfig, policy: str, name: str = "mission") -> Mission:
         """The mission of ``config`` (its roster from the scenario's draws)."""
+        # the world's module: a robot process reads mission files, it never draws scenarios
+        from halo_vrp.online.world.scenario import Scenario
+
         return cls(name, policy, config, Scenario.sample(config).depots)
 
     def write(self, path: str | Path) -> None:

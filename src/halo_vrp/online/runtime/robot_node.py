@@ -25,7 +25,7 @@ from halo_vrp.online.runtime.schema import (
     end_key,
     key,
 )
-from halo_vrp.online.runtime.transport import Inbox, open_session
+from halo_vrp.online.runtime.transport import Inbox, open_session, publisher
 
 log = logging.getLogger("halo.robot")
 HELLO_EVERY_S = 0.2
@@ -39,8 +39,8 @@ class RobotNode:
         cfg = mission.config
         self.policy = get_policy(mission.policy)
         self.policy.warm_up()
-        self.answers = {i: session.declare_publisher(key(mission.name, i, "answer")) for i in ids}
-        self.sent = {i: session.declare_publisher(key(mission.name, i, "message")) for i in ids}
+        self.answers = {i: publisher(session, key(mission.name, i, "answer")) for i in ids}
+        self.sent = {i: publisher(session, key(mission.name, i, "message")) for i in ids}
         keys = [key(mission.name, i, topic) for i in ids for topic in ("obs", "inbox")]
         self.inbox = Inbox(session, [*keys, end_key(mission.name)])
         self.sides: dict[int, Robots] = {}  # world -> its robot side

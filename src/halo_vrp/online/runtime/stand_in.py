@@ -24,7 +24,7 @@ import numpy as np
 from halo_vrp.errors import HaloError
 from halo_vrp.online.config import SimConfig
 from halo_vrp.online.runtime.schema import MessageError, decode, encode, key
-from halo_vrp.online.runtime.transport import Inbox
+from halo_vrp.online.runtime.transport import Inbox, publisher
 
 log = logging.getLogger("halo.world")
 
@@ -44,8 +44,8 @@ class Link:
 
     def __init__(self, session, mission: str, m: int) -> None:
         self.session, self.mission = session, mission
-        self.obs = [session.declare_publisher(key(mission, i, "obs")) for i in range(m)]
-        self.inbox = [session.declare_publisher(key(mission, i, "inbox")) for i in range(m)]
+        self.obs = [publisher(session, key(mission, i, "obs")) for i in range(m)]
+        self.inbox = [publisher(session, key(mission, i, "inbox")) for i in range(m)]
         self.messages = Inbox(session, key(mission, "*", "message"))
         self.answers = Inbox(session, key(mission, "*", "answer"))
         self.hellos = Inbox(session, key(mission, "*", "hello"))

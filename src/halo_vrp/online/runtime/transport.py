@@ -29,6 +29,18 @@ def open_session(endpoint: str, *, mode: str = "client", listen: bool = False):
         raise HaloError(f"cannot open a Zenoh session at {endpoint}: {err}") from None
 
 
+def publisher(session, key_expr: str):
+    """A publisher that blocks rather than drops when the network is congested: Zenoh's
+    default drops, and a lock-step mission of 100 robots lost inboxes that way (whole robot
+    processes then waited for a message that never came)."""
+    zenoh = _zenoh()
+    return session.declare_publisher(
+        key_expr,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        reliability=zenoh.Reliability.RELIABLE,
+    )
+
+
 class Inbox:
     """The samples of some key expressions, ``(key, payload)`` in arrival order."""
 
