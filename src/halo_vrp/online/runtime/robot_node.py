@@ -180,5 +180,18 @@ def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: f
         node.run(idle_timeout)
     finally:
         session.close()
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
-    print(f"robots {ids[0]}-{ids[-1]}: done, peak memory {peak:.0f} MiB", file=sys.stderr)
+    print(f"robots {ids[0]}-{ids[-1]}: done, peak memory {peak_mib():.0f} MiB", file=sys.stderr)
+
+
+def peak_mib() -> float:
+    """This process's peak resident memory, MiB: Linux's ``VmHWM``, which starts afresh with
+    the program (``ru_maxrss`` keeps the high-water mark of the parent it was forked from:
+    robots started by a 2 GB benchmark process all reported 2,289 MiB)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
