@@ -40,7 +40,7 @@ from halo_vrp.online.runtime.schema import decode, key
 from halo_vrp.online.runtime.transport import Inbox, open_session
 
 HALO = [sys.executable, "-m", "halo_vrp"]
-PEAK = re.compile(r"robots (\d+)-(\d+): done, peak memory (\d+) MiB")
+PEAK = re.compile(r"robots? (\d+)-?(\d*): done, peak memory (\d+) MiB")
 
 
 def _without_times(d: dict) -> dict:

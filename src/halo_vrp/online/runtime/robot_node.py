@@ -180,7 +180,8 @@ def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: f
         node.run(idle_timeout)
     finally:
         session.close()
-    print(f"robots {ids[0]}-{ids[-1]}: done, peak memory {peak_mib():.0f} MiB", file=sys.stderr)
+    who = f"robot {ids[0]}" if len(ids) == 1 else f"robots {ids[0]}-{ids[-1]}"
+    print(f"{who}: done, peak memory {peak_mib():.0f} MiB", file=sys.stderr)
 
 
 def peak_mib() -> float:

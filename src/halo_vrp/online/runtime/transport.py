@@ -15,14 +15,20 @@ def _zenoh():
     return zenoh
 
 
+CONNECT_TIMEOUT_S = 30.0
+
+
 def open_session(endpoint: str, *, mode: str = "client", listen: bool = False):
-    """A Zenoh session that connects to ``endpoint`` (``listen``: listens there), with
-    multicast scouting off, so that only the named endpoint is reached."""
+    """A Zenoh session that connects to ``endpoint`` (trying for ``CONNECT_TIMEOUT_S``) or,
+    with ``listen``, listens there; multicast scouting off, so that only the named endpoint is
+    reached."""
     zenoh = _zenoh()
     config = zenoh.Config()
     config.insert_json5("mode", f'"{mode}"')
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("listen/endpoints" if listen else "connect/endpoints", f'["{endpoint}"]')
+    if not listen:  # processes start in any order: wait for the router a while
+        config.insert_json5("connect/timeout_ms", str(int(1e3 * CONNECT_TIMEOUT_S)))
     try:
         return zenoh.open(config)
     except Exception as err:  # zenoh raises its own error type for an unreachable endpoint
