@@ -94,8 +94,10 @@ def _spam(endpoint: str, name: str, stop: threading.Event) -> None:
 @pytest.mark.slow
 def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     """Three robot processes and the world on loopback, garbage on the robots' keys."""
-    from halo_vrp.online.runtime.transport import open_session
+    from halo_vrp.online.runtime.ros import decode_path, path_key
+    from halo_vrp.online.runtime.transport import Inbox, open_session
     from halo_vrp.online.runtime.world_node import run_world
+    from halo_vrp.online.world import Scenario
 
     config = SimConfig(3, 20, hidden=0.25, comm_radius=0.3, message_loss=0.2, seed=1)
     mission = Mission.new(config, "own-route", name="ci")
@@ -125,6 +127,7 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     spam = threading.Thread(target=_spam, args=(endpoint, "ci", stop))
     spam.start()
     session = open_session(endpoint)
+    plans = Inbox(session, path_key("ci", 2))  # robot 2's plans, as ROS 2 would hear them
     try:
         result, _ = run_world(mission, session, trace=True, deadline=60.0)
     finally:
@@ -138,6 +141,13 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     assert result.trace.to_dict() == reference.trace.to_dict()
     assert all(p.returncode == 0 for p in robots)
     assert any("dropped a message" in log for log in logs)
+    tasks, heard = Scenario.sample(config).tasks, 0
+    while (sample := plans.get(0.0)) is not None:
+        points = decode_path(sample[1])
+        # from where robot 2 was, through tasks of the mission
+        assert all(np.isclose(tasks, p).all(axis=1).any() for p in points[1:])
+        heard += len(points) > 1
+    assert heard > 0
 
 
 def _robot(path, i, endpoint):

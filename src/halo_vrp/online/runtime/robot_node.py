@@ -16,6 +16,7 @@ import numpy as np
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.robot.robots import Robots
 from halo_vrp.online.runtime.mission import Mission
+from halo_vrp.online.runtime.ros import attachment, encode_path, path_key
 from halo_vrp.online.runtime.schema import (
     MessageError,
     decode,
@@ -41,6 +42,9 @@ class RobotNode:
         self.policy.warm_up()
         self.answers = {i: publisher(session, key(mission.name, i, "answer")) for i in ids}
         self.sent = {i: publisher(session, key(mission.name, i, "message")) for i in ids}
+        # each plan also as a ROS 2 nav_msgs/Path, for a ROS 2 system on the same router
+        self.paths = {i: publisher(session, path_key(mission.name, i)) for i in ids}
+        self._path_sent: dict[int, tuple] = {}
         keys = [key(mission.name, i, topic) for i in ids for topic in ("obs", "inbox")]
         self.inbox = Inbox(session, [*keys, end_key(mission.name)])
         self.sides: dict[int, Robots] = {}  # world -> its robot side
@@ -167,6 +171,18 @@ class RobotNode:
                 known=side.known[i] if self.trace else np.zeros(0, bool),
             )  # fmt: skip
             self.answers[i].put(payload)
+            self._send_path(side, i, t)
+
+    def _send_path(self, side: Robots, i: int, t: float) -> None:
+        """Robot ``i``'s plan as a ``nav_msgs/Path`` (from where it is through its tasks),
+        when it changed."""
+        plan = tuple(side.plans[i])
+        if self._path_sent.get(i) == plan:
+            return
+        self._path_sent[i] = plan
+        points = np.vstack([side.pos[i][None], side.task_xy[list(plan)].reshape(-1, 2)])
+        extra = attachment(len(self._path_sent), int(t * 1e9), f"{self.mission.name}/{i}")
+        self.paths[i].put(encode_path(points, t), attachment=extra)
 
 
 def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: float = 60.0):
