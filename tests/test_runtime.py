@@ -140,7 +140,8 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     assert _without_times(result.to_dict()) == _without_times(reference.to_dict())
     assert result.trace.to_dict() == reference.trace.to_dict()
     assert all(p.returncode == 0 for p in robots)
-    assert any("dropped a message" in log for log in logs)
+    assert any("not a halo message" in log for log in logs)  # the garbage
+    assert any("schema version 2, expected 1" in log for log in logs)  # the other version
     tasks, heard = Scenario.sample(config).tasks, 0
     while (sample := plans.get(0.0)) is not None:
         points = decode_path(sample[1])
