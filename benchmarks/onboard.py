@@ -149,12 +149,25 @@ def part_lockstep(rows: list, lines: list) -> None:
     lines.append("")
 
 
+# what any process running the router needs before it holds a robot: Python, numpy, and
+# numba with one compiled kernel loaded
+FLOOR = (
+    "import numpy as np; from halo_vrp.routing.numba_router import NumbaRouter; "
+    "from halo_vrp.online.runtime.robot_node import peak_mib; "
+    "NumbaRouter().route(np.full((1, 2), .5), np.full((1, 2), .5), np.random.rand(1, 3, 2), "
+    "np.array([3])); print(round(peak_mib()))"
+)
+
+
 def part_fleet(rows: list, lines: list) -> None:
     config = SimConfig(100, 1000, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         got = mission(config, "own-route", 10, Path(tmp))
+    floor = int(subprocess.run([sys.executable, "-c", FLOOR], capture_output=True,
+                               text=True, check=True).stdout)  # fmt: skip
     r, peaks = got["result"], got["peaks_mib"]
-    row = dict(part="fleet", result=_without_times(r), peaks_mib=peaks, wall_s=got["wall_s"])
+    row = dict(part="fleet", result=_without_times(r), peaks_mib=peaks, wall_s=got["wall_s"],
+               floor_mib=floor)  # fmt: skip
     rows.append(row)
     mib = ", ".join(f"{v} MiB" for v in peaks.values())
     lines += [
@@ -162,7 +175,8 @@ def part_fleet(rows: list, lines: list) -> None:
         "",
         f"Tasks done {r['tasks_completed']} of {r['tasks_total']} (complete: {r['complete']}), "
         f"makespan {r['makespan']:.4f}, {got['wall_s']:.0f} s wall. Peak memory per robot "
-        f"process (10 robots each): {mib}.",
+        f"process (10 robots each): {mib}. Of that, Python with numpy and numba running the "
+        f"router once, before any robot or Zenoh: {floor} MiB.",
         "",
     ]
     print(lines[-2], flush=True)

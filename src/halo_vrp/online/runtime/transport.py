@@ -26,6 +26,10 @@ def open_session(endpoint: str, *, mode: str = "client", listen: bool = False):
     config = zenoh.Config()
     config.insert_json5("mode", f'"{mode}"')
     config.insert_json5("scouting/multicast/enabled", "false")
+    # Zenoh's default puts messages over 3 KiB through a 16 MiB shared-memory pool in each
+    # process, and maps every peer's pool it hears from: a third of a robot process's memory,
+    # for a speed-up only processes on one machine could have
+    config.insert_json5("transport/shared_memory/enabled", "false")
     config.insert_json5("listen/endpoints" if listen else "connect/endpoints", f'["{endpoint}"]')
     if not listen:  # processes start in any order: wait for the router a while
         config.insert_json5("connect/timeout_ms", str(int(1e3 * CONNECT_TIMEOUT_S)))
