@@ -8,7 +8,8 @@ import pytest
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online import SimConfig, simulate
-from halo_vrp.online.robot.robots import Message
+from halo_vrp.online.policies.registry import get_policy
+from halo_vrp.online.robot.robots import Message, warm_up
 from halo_vrp.online.runtime import schema
 from halo_vrp.online.runtime.launch import free_endpoint, robot_groups, run_mission
 from halo_vrp.online.runtime.mission import Mission
@@ -61,6 +62,16 @@ def test_another_schema_version_or_a_wrong_field_is_refused(monkeypatch):
         decode_message(schema.encode_message(bad, 0, 0, 0.0), 3, 5, 4)
     with pytest.raises(MessageError, match="'coverage' has 4 entries"):
         decode_message(schema.encode_message(_message(), 0, 0, 0.0), 3, 5, 9)
+
+
+@pytest.mark.parametrize("name", ["halo", "roster", "halo-local", "own-route", "greedy", "cbba"])
+def test_the_robot_warm_up_leaves_no_trace_in_the_policy(name):
+    # a robot process runs a toy mission before its first step: the real one must not differ
+    config = SimConfig(4, 20, hidden=0.25, seed=1)
+    warmed = get_policy(name)
+    warm_up(warmed)
+    after, fresh = (simulate(config, p).to_dict() for p in (warmed, get_policy(name)))
+    assert _without_times(after) == _without_times(fresh)
 
 
 def test_robot_groups_cover_the_fleet_in_order():

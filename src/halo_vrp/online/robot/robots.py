@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online.config import DONE, HIDDEN, SimConfig
+from halo_vrp.online.config import ACTIVE, DONE, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy, RobotView
 from halo_vrp.online.forks import fork
 from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
@@ -453,3 +453,25 @@ class Robots:
                 if todo.any():
                     return todo
         return fresh if fresh.any() else cov < t
+
+
+def warm_up(policy: Policy) -> None:
+    """Compile what the robot side runs, on a toy mission of two robots and four tasks: the
+    policy's plans (``Policy.warm_up``) and the merge of a neighbour's message.
+
+    A robot process does this before it says hello: with numba's cache empty (a fresh install)
+    compiling takes about 25 s, and a robot that spent its first step on it would have been
+    taken for crashed.
+    """
+    policy.warm_up()
+    roster = np.array([[0.2, 0.2], [0.3, 0.2]])
+    robots = Robots(SimConfig(2, 4), policy, roster, beacon=True)
+    ids, where = np.arange(4), np.array([[0.1, 0.1], [0.9, 0.1], [0.5, 0.9], [0.4, 0.4]])
+    for i in range(2):
+        who = np.full(4, i)
+        others = (who[:1], np.array([1 - i]), roster[[1 - i]]) if robots.watches_robots else None
+        robots.sense(0.0, who[:1], roster[[i]], (who, ids, np.full(4, ACTIVE), where), others)
+    messages = [robots.message(i) for i in range(2)]
+    for i in range(2):
+        robots.hear(i, 0.0, [messages[1 - i]])
+    robots.decide(np.arange(2), 0.0)

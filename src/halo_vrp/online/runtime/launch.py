@@ -11,6 +11,8 @@ import time
 from pathlib import Path
 
 from halo_vrp.errors import HaloError
+from halo_vrp.online.policies.registry import get_policy
+from halo_vrp.online.robot.robots import warm_up
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.transport import open_session
 
@@ -63,6 +65,11 @@ def run_mission(
             world_cmd += ["--deadline", str(deadline)]
         world_cmd += ["--lockstep"] if hz is None else ["--hz", str(hz)]
         world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
+        # compiled once here, the robot processes load numba's cache: on a fresh install ten
+        # of them each compiling the same kernels on two cores took over two minutes
+        policy = get_policy(mission.policy)
+        if not policy.central:  # the world refuses it
+            warm_up(policy)
         robots = [
             subprocess.Popen(
                 [*me, "robot", "--mission", str(path), "--ids", f"{a}-{b}", "--connect", endpoint]

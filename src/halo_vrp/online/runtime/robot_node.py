@@ -14,7 +14,8 @@ import sys
 import numpy as np
 
 from halo_vrp.online.policies.registry import get_policy
-from halo_vrp.online.robot.robots import Robots
+from halo_vrp.online.robot.robots import Robots, warm_up
+from halo_vrp.online.runtime import JOIN_S
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.ros import attachment, encode_path, path_key
 from halo_vrp.online.runtime.schema import (
@@ -39,7 +40,7 @@ class RobotNode:
         self.mission, self.ids, self.session = mission, ids, session
         cfg = mission.config
         self.policy = get_policy(mission.policy)
-        self.policy.warm_up()
+        warm_up(self.policy)  # before the hello: the first step is not spent compiling
         self.answers = {i: publisher(session, key(mission.name, i, "answer")) for i in ids}
         self.sent = {i: publisher(session, key(mission.name, i, "message")) for i in ids}
         # each plan also as a ROS 2 nav_msgs/Path, for a ROS 2 system on the same router
@@ -66,16 +67,18 @@ class RobotNode:
         self.lost: dict[int, list[int]] = {}
 
     def run(self, idle_timeout: float) -> None:
-        """Say hello until the world speaks, then serve it until it ends the mission (or says
-        nothing for ``idle_timeout`` seconds)."""
+        """Say hello until the world speaks (for ``JOIN_S`` at most: it waits as long for the
+        other robots), then serve it until it ends the mission (or says nothing for
+        ``idle_timeout`` seconds)."""
         quiet = 0.0
         while True:
             started = self.step is not None
             sample = self.inbox.get(idle_timeout if started else HELLO_EVERY_S)
             if sample is None:
                 quiet += HELLO_EVERY_S
-                if started or quiet >= idle_timeout:
-                    log.warning("no word from the world in %g s: stopping", idle_timeout)
+                if started or quiet >= JOIN_S:
+                    waited = idle_timeout if started else JOIN_S
+                    log.warning("no word from the world in %g s: stopping", waited)
                     return
                 self.hello()
                 continue

@@ -10,7 +10,7 @@ from pathlib import Path
 from halo_vrp.errors import HaloError
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.result import SimResult
-from halo_vrp.online.runtime import DEADLINE_S
+from halo_vrp.online.runtime import DEADLINE_S, JOIN_S
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.schema import MessageError, decode, encode, end_key
 from halo_vrp.online.runtime.stand_in import Link, RemoteRobots
@@ -53,7 +53,7 @@ def run_world(
         raise HaloError(f"{mission.policy!r} plans for the whole fleet: it does not run on robots")
     scenario = Scenario.sample(cfg)
     link = Link(session, mission.name, cfg.num_robots)
-    wait_for_robots(link.hellos, mission, timeout=max(deadline, 60.0))
+    wait_for_robots(link.hellos, mission, timeout=max(deadline, JOIN_S))
     outcomes, latency = [], []
     for world, beacon in enumerate((True, False)):
         traced = trace and cfg.beacon == beacon
