@@ -34,6 +34,8 @@ from pathlib import Path
 
 from halo_vrp.bench.provenance import header
 from halo_vrp.online import SimConfig
+from halo_vrp.online.policies.registry import get_policy
+from halo_vrp.online.robot.robots import warm_up
 from halo_vrp.online.runtime.launch import free_endpoint, robot_groups
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.schema import decode, key
@@ -61,6 +63,8 @@ def mission(
          *(["--lockstep"] if hz is None else ["--hz", str(hz)])],
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+
+    warm_up(get_policy(policy))  # as ``halo mission``: compiled once, loaded by every robot
 
     def robots(a: int, b: int) -> subprocess.Popen:
         return subprocess.Popen(

@@ -460,8 +460,8 @@ def warm_up(policy: Policy) -> None:
     policy's plans (``Policy.warm_up``) and the merge of a neighbour's message.
 
     A robot process does this before it says hello: with numba's cache empty (a fresh install)
-    compiling takes about 25 s, and a robot that spent its first step on it would have been
-    taken for crashed.
+    compiling takes 25 s (``own-route``) to 75 s (``halo``) on one core, and a robot that
+    spent its first step on it would have been taken for crashed.
     """
     policy.warm_up()
     roster = np.array([[0.2, 0.2], [0.3, 0.2]])

@@ -8,5 +8,6 @@ starts a whole mission on loopback. Needs the ``onboard`` extra (Zenoh, MessageP
 
 DEADLINE_S = 10.0  # how long the world waits for a robot's message or answer, a phase
 # how long the world waits for its robots to say hello, and they for it to start: a robot
-# compiles its kernels first, about 25 s on a fresh install (robot.robots.warm_up)
+# compiles its kernels first, on a fresh install 25 s (own-route) to 75 s (halo) on one core
+# (robot.robots.warm_up)
 JOIN_S = 300.0
