@@ -27,7 +27,7 @@ def open_session(endpoint: str, *, mode: str = "client", listen: bool = False):
     config.insert_json5("mode", f'"{mode}"')
     config.insert_json5("scouting/multicast/enabled", "false")
     # Zenoh's default puts messages over 3 KiB through a 16 MiB shared-memory pool in each
-    # process, and maps every peer's pool it hears from: a third of a robot process's memory,
+    # process, and maps every peer's pool it hears from: a fifth of a robot process's memory,
     # for a speed-up only processes on one machine could have
     config.insert_json5("transport/shared_memory/enabled", "false")
     config.insert_json5("listen/endpoints" if listen else "connect/endpoints", f'["{endpoint}"]')
