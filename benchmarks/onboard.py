@@ -8,7 +8,8 @@ Three parts, each mission on loopback with a Zenoh router, the world and the rob
   result JSON (completion, makespans, messages, ...) and the trace (every route) against
   ``halo simulate``'s for the same options, and both wall times;
 - ``fleet``: (100, 1000), seed 0, ``own-route``, 100 robots in 10 processes: tasks done, and
-  each robot process's peak memory as it reports it;
+  each robot process's peak memory as it reports it, beside the floor of a process that only
+  runs the router (ahead of time, as robots do, and with numba's JIT);
 - ``realtime``: (10, 100), seed 0, ``own-route`` and ``halo``, 10 processes, 10 steps a
   second: tasks done, makespans beside lock-step's, and the latency from the world sending a
   robot its inbox (its neighbours' messages) to taking its answer (its plan), p50 and p95;
@@ -33,6 +34,7 @@ import time
 from pathlib import Path
 
 from halo_vrp.bench.provenance import header
+from halo_vrp.kernels import built
 from halo_vrp.online import SimConfig
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.robot.robots import warm_up
@@ -64,7 +66,8 @@ def mission(
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
-    warm_up(get_policy(policy))  # as ``halo mission``: compiled once, loaded by every robot
+    built()  # as ``halo mission``: compiled once, loaded by every robot
+    warm_up(get_policy(policy))
 
     def robots(a: int, b: int) -> subprocess.Popen:
         return subprocess.Popen(
@@ -153,25 +156,32 @@ def part_lockstep(rows: list, lines: list) -> None:
     lines.append("")
 
 
-# what any process running the router needs before it holds a robot: Python, numpy, and
-# numba with one compiled kernel loaded
+# what a process running the router needs before it holds a robot: Python, numpy and the
+# router, taken from the ahead-of-time build as a robot process does (AHEAD) or from numba's JIT
 FLOOR = (
-    "import numpy as np; from halo_vrp.routing.numba_router import NumbaRouter; "
+    "import numpy as np; from halo_vrp import kernels; {switch}"
+    "from halo_vrp.routing.numba_router import NumbaRouter; "
     "from halo_vrp.online.runtime.robot_node import peak_mib; "
     "NumbaRouter().route(np.full((1, 2), .5), np.full((1, 2), .5), np.random.rand(1, 3, 2), "
     "np.array([3])); print(round(peak_mib()))"
 )
+AHEAD = "assert kernels.use_ahead_of_time(); "
+
+
+def floor_mib(switch: str) -> int:
+    code = FLOOR.format(switch=switch)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(done.stdout)
 
 
 def part_fleet(rows: list, lines: list) -> None:
     config = SimConfig(100, 1000, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
         got = mission(config, "own-route", 10, Path(tmp))
-    floor = int(subprocess.run([sys.executable, "-c", FLOOR], capture_output=True,
-                               text=True, check=True).stdout)  # fmt: skip
+    floor, jit_floor = floor_mib(AHEAD), floor_mib("")
     r, peaks = got["result"], got["peaks_mib"]
     row = dict(part="fleet", result=_without_times(r), peaks_mib=peaks, wall_s=got["wall_s"],
-               floor_mib=floor)  # fmt: skip
+               floor_mib=floor, jit_floor_mib=jit_floor)  # fmt: skip
     rows.append(row)
     mib = ", ".join(f"{v} MiB" for v in peaks.values())
     lines += [
@@ -179,8 +189,9 @@ def part_fleet(rows: list, lines: list) -> None:
         "",
         f"Tasks done {r['tasks_completed']} of {r['tasks_total']} (complete: {r['complete']}), "
         f"makespan {r['makespan']:.4f}, {got['wall_s']:.0f} s wall. Peak memory per robot "
-        f"process (10 robots each): {mib}. Of that, Python with numpy and numba running the "
-        f"router once, before any robot or Zenoh: {floor} MiB.",
+        f"process (10 robots each): {mib}. Of that, Python with numpy running the "
+        f"ahead-of-time router once, before any robot or Zenoh: {floor} MiB (with numba's JIT "
+        f"router instead: {jit_floor} MiB).",
         "",
     ]
     print(lines[-2], flush=True)

@@ -12,10 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
+from halo_vrp.kernels import kernel
 
 
 def _points(name: str, value, allow_empty: bool = False) -> np.ndarray:
@@ -85,7 +85,7 @@ def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> floa
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-@nb.njit(cache=True)
+@kernel()
 def _short_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
     """``route_length`` of a path of at most 128 legs, compiled: the online planners call it
     tens of thousands of times a run, where numpy's dispatch took 20 times the arithmetic.

@@ -33,8 +33,9 @@ file would keep a stale copy of it after an edit.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from halo_vrp.kernels import kernel
 
 # ---- the hull estimate
 
@@ -43,13 +44,13 @@ HULL_BHH = 0.7124  # the Beardwood-Halton-Hammersley constant of uniform Euclide
 # 50-1000 tasks, three depot modes) gives 0.510 = 0.714^2, so the constant is used as is
 
 
-@nb.njit(cache=True)
+@kernel()
 def _turn(ox, oy, ax, ay, bx, by) -> float:
     """``> 0`` when ``o -> a -> b`` turns left."""
     return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
 
 
-@nb.njit(cache=True)
+@kernel()
 def hull_area_perimeter(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
     """Area and perimeter of the convex hull of the points ``(xs, ys)``, both (c,).
 
@@ -88,7 +89,7 @@ def hull_area_perimeter(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
     return abs(area) / 2, perimeter
 
 
-@nb.njit(cache=True)
+@kernel()
 def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
     """Fill ``load`` (M,) with ``L_i`` of one graph under ``assign`` (N,) int robots.
 
@@ -115,7 +116,7 @@ def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
 # ---- the rounds
 
 
-@nb.njit(cache=True)
+@kernel()
 def hull_rounds(u, view, task_xy, robot_xy, depot_xy, robot_mask, gains, keep_best) -> np.ndarray:
     """The relative excess loads ``x`` (R, B, M) of ``R = len(gains)`` rounds (module docstring).
 

@@ -20,8 +20,6 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import numba
-
 from halo_vrp.errors import HaloError
 
 SERIAL_BELOW_TASKS = 200  # solves of fewer tasks run on one thread (module docstring)
@@ -34,7 +32,11 @@ def solve_threads(num_tasks: int, threads: int | None = None) -> int:
         if threads < 1:
             raise HaloError(f"threads must be at least 1, got {threads}")
         return threads
-    return 1 if num_tasks < SERIAL_BELOW_TASKS else numba.config.NUMBA_NUM_THREADS
+    if num_tasks < SERIAL_BELOW_TASKS:
+        return 1
+    import numba  # loaded here, not at import: a robot process never needs it
+
+    return numba.config.NUMBA_NUM_THREADS
 
 
 @contextmanager
@@ -45,6 +47,8 @@ def pools(threads: int) -> Iterator[None]:
     runs its serial kernel, which wakes no pool at all. torch is set only when already imported:
     a classical solve need not load it.
     """
+    import numba
+
     torch = sys.modules.get("torch")
     before_nb = numba.get_num_threads()
     before_torch = torch.get_num_threads() if torch is not None else None

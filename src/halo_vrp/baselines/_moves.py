@@ -32,13 +32,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from halo_vrp.kernels import kernel
 
 EPS = 1e-10
 FULL_SCAN = 40  # routes up to this many tasks are searched pair by pair, larger ones by neighbours
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def dist(cost, a, b):
     """Travel cost from node ``a`` to node ``b`` (scaled)."""
     matrix = cost[1]
@@ -50,13 +51,13 @@ def dist(cost, a, b):
     return math.sqrt(dx * dx + dy * dy) * cost[2]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def route_time(cost, r, travel, service):
     """Time of robot ``r`` on a route of ``travel`` and ``service``."""
     return travel * cost[3][r] + service
 
 
-@njit(cache=True)
+@kernel()
 def randint(rng, n):
     """Uniform integer in ``[0, n)`` from a 64-bit LCG whose state is ``rng[0]`` (wraps)."""
     s = rng[0] * 6364136223846793005 + 1442695040888963407
@@ -64,12 +65,12 @@ def randint(rng, n):
     return ((s >> 33) & 0x7FFFFFFF) % n
 
 
-@njit(cache=True)
+@kernel()
 def uniform(rng):
     return randint(rng, 1 << 30) / float(1 << 30)
 
 
-@njit(cache=True)
+@kernel()
 def refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r):
     """Recompute route ``r``'s prefix sums, time and task index after any edit."""
     s = size[r]
@@ -87,7 +88,7 @@ def refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r):
     touched[r] = True
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def accepts(old_a, old_b, new_a, new_b, top):
     """Gain of a two-route move, or a value <= 0 when the pair-lexicographic rule refuses it.
 
@@ -113,13 +114,13 @@ def accepts(old_a, old_b, new_a, new_b, top):
     return -1.0
 
 
-@njit(cache=True)
+@kernel()
 def _copy_back(seq, r, buf, n):
     for p in range(n):
         seq[r, p] = buf[p]
 
 
-@njit(cache=True)
+@kernel()
 def inter_task(
     u, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, empties, buf, buf2,
     push,
@@ -312,7 +313,7 @@ def inter_task(
     return b
 
 
-@njit(cache=True)
+@kernel()
 def intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, buf):
     """2-opt and or-opt (segments of 1-3, both orientations) on route ``r`` to a local optimum.
 
@@ -372,7 +373,7 @@ def intra_route(r, cost, seq, size, cum, scum, length, route_of, pos, touched, k
     return changed
 
 
-@njit(cache=True)
+@kernel()
 def _reverse(seq, r, i, j):
     while i < j:
         t = seq[r, i]
@@ -382,7 +383,7 @@ def _reverse(seq, r, i, j):
         j -= 1
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _or_opt(r, i, j, cost, seq, size, buf):
     """Move the segment of 1-3 tasks starting at position ``i`` next to position ``j``.
 
@@ -441,7 +442,7 @@ def _or_opt(r, i, j, cost, seq, size, buf):
     return False
 
 
-@njit(cache=True)
+@kernel()
 def _put_segment(seq, r, i, ln, rev, buf, n):
     for q in range(ln):
         buf[n] = seq[r, i + q] if rev == 0 else seq[r, i + ln - 1 - q]
@@ -449,7 +450,7 @@ def _put_segment(seq, r, i, ln, rev, buf, n):
     return n
 
 
-@njit(cache=True)
+@kernel()
 def empty_routes(size):
     ne = 0
     for r in range(len(size)):
@@ -464,7 +465,7 @@ def empty_routes(size):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def local_search(
     cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, active, rng, buf, buf2,
     push, order, cursor, max_tasks,

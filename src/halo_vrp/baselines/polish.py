@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from numba import njit
 from scipy.spatial import cKDTree
 
 from halo_vrp.baselines._moves import (
@@ -27,10 +26,11 @@ from halo_vrp.baselines._moves import (
 )
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance, route_length
+from halo_vrp.kernels import kernel
 from halo_vrp.solution import Solution
 
 
-@njit(cache=True)
+@kernel()
 def _ruin(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, rng, qmax, removed):
     """Take a task and up to ``qmax - 1`` of its nearest tasks out; return how many."""
     m = len(size)
@@ -65,7 +65,7 @@ def _ruin(cost, seq, size, cum, scum, length, route_of, pos, touched, knn, rng, 
     return nrem
 
 
-@njit(cache=True)
+@kernel()
 def _recreate(
     cost, seq, size, cum, scum, length, route_of, pos, touched, rng, removed, nrem, limit
 ):
@@ -109,12 +109,12 @@ def _recreate(
         refresh(cost, seq, size, cum, scum, length, route_of, pos, touched, r)
 
 
-@njit(cache=True)
+@kernel()
 def _value(length):
     return length.max() + 0.01 * length.mean()
 
 
-@njit(cache=True)
+@kernel()
 def _ils(
     cost, seq, size, cum, scum, length, route_of, pos, touched, knn, k, rng, buf, buf2,
     cur_seq, cur_size, cur_cum, cur_scum, cur_length, best_seq, best_size, best_len,

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import time
 
-import numba as nb
 import numpy as np
 from scipy.spatial import cKDTree
 
 from halo_vrp.instance import Instance
+from halo_vrp.kernels import kernel
 from halo_vrp.routing import Router, get_router, route_shares
 from halo_vrp.solution import Solution
 
@@ -233,7 +233,7 @@ def _capacitated(cost: np.ndarray, caps: np.ndarray, order: np.ndarray | None = 
     return _greedy(order, n, cost.shape[1], np.asarray(caps, np.int64))
 
 
-@nb.njit(cache=True)
+@kernel()
 def _greedy(order: np.ndarray, n: int, m: int, caps: np.ndarray) -> np.ndarray:
     """``_capacitated`` beyond ``_LSA_MAX_TASKS``: the (task, robot) pairs in ``order`` (flat
     indices into the ``(n, m)`` cost, cheapest first), each task to the first robot with room.

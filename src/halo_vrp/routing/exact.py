@@ -5,16 +5,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
+from halo_vrp.kernels import kernel, prange
 from halo_vrp.routing.batch import check_batch, path_lengths
 
 MAX_EXACT_TASKS = 12
 
 
-@nb.njit(cache=True)
+@kernel()
 def _held_karp(pts: np.ndarray, out: np.ndarray) -> None:
     """Optimal order of the tasks ``pts[1:-1]`` between ``pts[0]`` and ``pts[-1]``.
 
@@ -59,11 +59,11 @@ def _held_karp(pts: np.ndarray, out: np.ndarray) -> None:
         last = prev
 
 
-@nb.njit(parallel=True, cache=True)
+@kernel(parallel=True)
 def _exact_batch(starts, ends, tasks, counts):
     b, n = tasks.shape[0], tasks.shape[1]
     order = np.full((b, n), -1, dtype=np.int64)
-    for g in nb.prange(b):
+    for g in prange(b):
         c = counts[g]
         if c == 0:
             continue

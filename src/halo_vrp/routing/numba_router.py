@@ -11,17 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
+from halo_vrp.kernels import kernel, num_threads, prange
 from halo_vrp.routing.batch import check_batch
 
 _LCG_MUL = 6364136223846793005
 _LCG_INC = 1442695040888963407
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _rand(state: np.ndarray, k: int) -> int:
     """Uniform integer in ``[0, k)`` from a per-problem LCG (``state`` has shape ``(1,)``).
 
@@ -31,7 +31,7 @@ def _rand(state: np.ndarray, k: int) -> int:
     return ((state[0] >> 33) & 0x7FFFFFFF) % k
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _distances(pts: np.ndarray, d: np.ndarray) -> None:
     """Fill ``d`` (shape ``(m, m)``) with the Euclidean distances of ``pts`` (shape ``(m, 2)``)."""
     m = pts.shape[0]
@@ -45,7 +45,7 @@ def _distances(pts: np.ndarray, d: np.ndarray) -> None:
             d[j, i] = v
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _neighbours(d: np.ndarray, k: int, nbr: np.ndarray, dist: np.ndarray) -> bool:
     """Fill ``nbr[:m, :k]`` with candidate neighbours of every node; whether rows are sorted.
 
@@ -79,7 +79,7 @@ def _neighbours(d: np.ndarray, k: int, nbr: np.ndarray, dist: np.ndarray) -> boo
     return True
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _farthest_insertion(d, tour, nxt, near, inside) -> None:
     """Fill ``tour`` (length ``m``) by farthest insertion between the fixed start and end.
 
@@ -125,7 +125,7 @@ def _farthest_insertion(d, tour, nxt, near, inside) -> None:
         u = nxt[u]
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _reverse(tour, pos, i, j) -> None:
     """Reverse ``tour[i..j]`` in place, keeping ``pos`` its inverse."""
     while i < j:
@@ -139,7 +139,7 @@ def _reverse(tour, pos, i, j) -> None:
         j -= 1
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _push(queue, queued, ht, v) -> None:
     """Append node ``v`` to the circular work queue (``ht``: head, tail) unless it waits there."""
     if not queued[v]:
@@ -148,7 +148,7 @@ def _push(queue, queued, ht, v) -> None:
         ht[1] = ht[1] + 1 if ht[1] + 1 < queue.shape[0] else 0
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _move_segment(tour, pos, i, seg_len, q, rev) -> None:
     """Move ``tour[i : i + seg_len]`` (at most 3 nodes) between positions ``q`` and ``q + 1``."""
     s0 = tour[i]
@@ -173,7 +173,7 @@ def _move_segment(tour, pos, i, seg_len, q, rev) -> None:
         pos[v] = start + t
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _local_search(d, nbr, srt, tour, pos, eps, queue, queued, ht) -> float:
     """Apply 2-opt and or-opt moves at queued nodes until none improves; the total gain.
 
@@ -292,7 +292,7 @@ def _local_search(d, nbr, srt, tour, pos, eps, queue, queued, ht) -> float:
     return gain
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _double_bridge(d, tour, pos, state, max_seg, queue, queued, ht) -> float:
     """Swap two adjacent random segments, ``A B C D -> A C B D``; the length added.
 
@@ -328,7 +328,7 @@ def _double_bridge(d, tour, pos, state, max_seg, queue, queued, ht) -> float:
     return added
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _path_length(d, tour) -> float:
     total = 0.0
     for i in range(tour.shape[0] - 1):
@@ -336,7 +336,7 @@ def _path_length(d, tour) -> float:
     return total
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _solve_one(d, eps, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> float:
     """Route one problem of costs ``d`` (shape ``(m, m)``, ``m = c + 2``: start, tasks, end).
 
@@ -391,7 +391,7 @@ def _solve_one(d, eps, kicks, max_seg, k_nb, seed, out, fbuf, ibuf, bbuf) -> flo
     return _path_length(d, tour)
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _costs_of(g, c, starts, ends, tasks, costs, nodes, pts_buf, d) -> float:
     """Fill ``d`` (``(c + 2, c + 2)``) with problem ``g``'s costs; the moves' ``eps``.
 
@@ -418,7 +418,7 @@ def _costs_of(g, c, starts, ends, tasks, costs, nodes, pts_buf, d) -> float:
     return 1e-12 * max(span, 1e-300)  # moves must beat rounding noise, at any coordinate scale
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(fastmath=True)
 def _route_chunk(
     ch, n_chunks, starts, ends, tasks, costs, nodes, counts, kicks, kicks_per_task,
     kick_min_tasks, max_kicks, k_nb, seed, order, length,
@@ -453,20 +453,24 @@ def _route_chunk(
         length[g] = _solve_one(d, eps, k, max_seg, k_nb, seed + g, order[g], fbuf, ibuf, bbuf)
 
 
-@nb.njit(parallel=True, cache=True, fastmath=True)
+@kernel(parallel=True, fastmath=True)
 def _route_batch(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
                  kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
     """The batch's routes and lengths, chunks in parallel (``_route_chunk``)."""
     b = counts.shape[0]
     order = np.full((b, width), -1, dtype=np.int64)
     length = np.zeros(b)
-    for ch in nb.prange(n_chunks):
+    for ch in prange(n_chunks):
         _route_chunk(ch, n_chunks, starts, ends, tasks, costs, nodes, counts, kicks, kicks_per_task,
                      kick_min_tasks, max_kicks, k_nb, seed, order, length)  # fmt: skip
     return order, length
 
 
-@nb.njit(cache=True, fastmath=True)
+@kernel(
+    fastmath=True,
+    signature="Tuple((i8[:, ::1], f8[::1]))(f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, ::1], "
+    "i8[:, ::1], i8[::1], i8, i8, f8, i8, i8, i8, i8, i8)",
+)
 def _route_batch_serial(starts, ends, tasks, costs, nodes, counts, width, kicks, kicks_per_task,
                         kick_min_tasks, max_kicks, k_nb, seed, n_chunks):  # fmt: skip
     """``_route_batch`` on the calling thread alone: no thread pool is woken."""
@@ -573,7 +577,7 @@ class NumbaRouter:
     def _run(self, starts, ends, tasks, costs, nodes, counts, width):
         # one thread (threads.pools, or NUMBA_NUM_THREADS=1): the serial kernel, whose result
         # is the same, without waking numba's thread pool
-        threads = nb.get_num_threads()
+        threads = num_threads()
         kernel = _route_batch if threads > 1 else _route_batch_serial
         return kernel(
             starts,

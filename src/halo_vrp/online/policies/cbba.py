@@ -19,13 +19,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba as nb
 import numpy as np
 
+from halo_vrp.kernels import kernel
 from halo_vrp.online.contract import Policy, RobotView
 
 
-@nb.njit(cache=True)
+@kernel()
 def _distances(starts, ends, tasks):
     """Every distance an auction uses, computed once (each as the bid formulas compute it).
 
@@ -52,7 +52,7 @@ def _distances(starts, ends, tasks):
     return dist, to_start, to_end, start_end
 
 
-@nb.njit(cache=True, inline="always")
+@kernel(inline="always")
 def _leg(a, b, i, dist, to_start, to_end, start_end):
     """Length of the leg from path node ``a`` (a task or ``-1``) to ``b`` (a task or ``-2``)."""
     if a >= 0:
@@ -60,7 +60,7 @@ def _leg(a, b, i, dist, to_start, to_end, start_end):
     return to_start[i, b] if b >= 0 else start_end[i]
 
 
-@nb.njit(cache=True)
+@kernel()
 def _best_edge(path, legs, count, i, t, dist, to_start, to_end):
     """Cheapest insertion of task ``t`` into robot ``i``'s path: (extra length, edge index).
 
@@ -83,7 +83,7 @@ def _best_edge(path, legs, count, i, t, dist, to_start, to_end):
     return best, where
 
 
-@nb.njit(cache=True)
+@kernel(signature="Tuple((i8[:, ::1], i8[::1]))(f8[:, ::1], f8[:, ::1], f8[:, ::1], b1[:, ::1])")
 def _auction(starts, ends, tasks, links):
     """The bundle auction of the module docstring; returns paths (R, k) and counts (R,).
 

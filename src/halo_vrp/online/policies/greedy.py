@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba as nb
 import numpy as np
 
+from halo_vrp.kernels import kernel
 from halo_vrp.online.contract import Policy, RobotView
 
 
@@ -20,7 +20,7 @@ def nearest_chain(start: np.ndarray, points: np.ndarray) -> np.ndarray:
     return _nearest_chain(float(start[0]), float(start[1]), points)
 
 
-@nb.njit(cache=True)
+@kernel(signature="i8[::1](f8, f8, f8[:, ::1])")
 def _nearest_chain(x: float, y: float, points: np.ndarray) -> np.ndarray:
     """``nearest_chain`` from ``(x, y)``, compiled.
 

@@ -41,11 +41,11 @@ import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import route_length
+from halo_vrp.kernels import kernel
 from halo_vrp.online.contract import Policy, RobotView, StandingOrders
 from halo_vrp.online.policies.joint import joint_routes, sees_square
 from halo_vrp.online.policies.prior import roster_prior
@@ -68,7 +68,7 @@ def _member(robots: np.ndarray, among: np.ndarray, m: int) -> np.ndarray:
     return table[robots]
 
 
-@nb.njit(cache=True)
+@kernel()
 def _cheapest_insertion(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     """Each point's cheapest insertion cost into the polyline ``path``, shape ``(q,)``.
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 from itertools import chain
 
-import numba as nb
 import numpy as np
 
+from halo_vrp.kernels import kernel
 from halo_vrp.online.config import ACTIVE, DONE, EPS
 from halo_vrp.online.forks import fork
 
@@ -63,7 +63,11 @@ class CoverageGrid:
 CARRIED = ("known", "known_done", "coverage", "known_crashed", "claim_by", "claim_t", "done_t")
 
 
-@nb.njit(cache=True)
+@kernel(
+    signature="i8[::1](i8[::1], i8[::1], b1[:, ::1], b1[:, ::1], f8[:, ::1], b1[:, ::1], "
+    "i8[:, ::1], f8[:, ::1], f8[:, ::1], b1[:, ::1], b1[:, ::1], f8[:, ::1], b1[:, ::1], "
+    "i8[:, ::1], f8[:, ::1], f8[:, ::1], f8[::1], f8)"
+)
 def _exchange(
     row, dst, s_known, s_done, s_cov, s_crashed, s_claim_by, s_claim_t, s_done_t,
     known, known_done, coverage, crashed, claim_by, claim_t, done_t, crash_t, now,

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from halo_vrp.errors import HaloError
+from halo_vrp.kernels import BuildError, built
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.robot.robots import warm_up
 from halo_vrp.online.runtime.mission import Mission
@@ -65,10 +66,15 @@ def run_mission(
             world_cmd += ["--deadline", str(deadline)]
         world_cmd += ["--lockstep"] if hz is None else ["--hz", str(hz)]
         world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
-        # compiled once here, the robot processes load numba's cache: on a fresh install ten
-        # of them each compiling the same kernels on two cores took over two minutes
+        # compiled once here, the robot processes load the result: on a fresh install ten of
+        # them each compiling the same kernels on two cores took over two minutes. Robots take
+        # their own kernels from the ahead-of-time build, the rest (halo's) from numba's cache
         policy = get_policy(mission.policy)
         if not policy.central:  # the world refuses it
+            try:
+                built()
+            except BuildError:
+                pass  # each robot says why in one line, and runs numba's JIT
             warm_up(policy)
         robots = [
             subprocess.Popen(

@@ -13,6 +13,7 @@ import sys
 
 import numpy as np
 
+from halo_vrp.kernels import use_ahead_of_time
 from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.robot.robots import Robots, warm_up
 from halo_vrp.online.runtime import JOIN_S
@@ -191,6 +192,8 @@ class RobotNode:
 def run_robots(mission_path: str, ids: list[int], endpoint: str, idle_timeout: float = 60.0):
     """``halo robot``: serve robots ``ids`` of the mission in ``mission_path``."""
     logging.basicConfig(format=f"halo robot {ids[0]}-{ids[-1]}: %(message)s")
+    # the robot's kernels built ahead of time: this process never loads numba (halo_vrp.kernels)
+    use_ahead_of_time()
     mission = Mission.read(mission_path)
     session = open_session(endpoint)
     try:

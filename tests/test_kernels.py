@@ -1,0 +1,144 @@
+"""The ahead-of-time kernels give the JIT's results, and a robot process never loads numba.
+
+A process that called ``use_ahead_of_time`` stays that way, so each of those runs in a child
+process; this process runs numba's JIT for the reference.
+"""
+
+import json
+import subprocess
+import sys
+from importlib import import_module
+
+import numpy as np
+import pytest
+
+from halo_vrp import kernels
+from halo_vrp.online.policies.greedy import nearest_chain
+
+AHEAD = "import json, sys\nfrom halo_vrp import kernels\nassert kernels.use_ahead_of_time()\n"
+
+# random problems of 1 to 120 tasks, open paths and tours, by coordinates and by a cost matrix
+ROUTES = """
+import numpy as np
+from halo_vrp.routing import NumbaRouter
+
+def routes():
+    rng, out = np.random.default_rng(7), []
+    for c in (1, 2, 3, 5, 8, 11, 12, 20, 35, 60, 120):
+        for router in (NumbaRouter(), NumbaRouter(kicks=0, seed=3)):
+            tasks, counts = rng.random((2, c, 2)), np.array([c, max(1, c // 2)])
+            starts, ends = rng.random((2, 2)), rng.random((2, 2))
+            ends[1] = starts[1]
+            order, length = router.route(starts, ends, tasks, counts)
+            out.append([order.tolist(), length.tolist()])
+            pts = rng.random((c + 2, 2))
+            costs = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+            nodes = np.arange(2, c + 2)[None]
+            order, length = router.route_costs(costs, [0], [1], nodes, [c])
+            out.append([order.tolist(), length.tolist()])
+    return out
+"""
+
+SIMULATIONS = """
+from halo_vrp.online import SimConfig, simulate
+
+def simulations():
+    out = {}
+    for policy in ("own-route", "greedy", "cbba"):
+        for seed in (0, 1):
+            config = SimConfig(4, 30, hidden=0.25, comm_radius=0.3, message_loss=0.2, seed=seed)
+            d = simulate(config, policy, trace=True)
+            r = d.to_dict()
+            out[f"{policy} {seed}"] = [
+                {k: v for k, v in r.items() if not k.startswith("replan_ms")}, d.trace.to_dict()
+            ]
+    return out
+"""
+
+
+def _ahead(code: str, env: dict | None = None) -> object:
+    """What ``code``, run in a process that uses the ahead-of-time kernels, prints last."""
+    done = subprocess.run(
+        [sys.executable, "-c", AHEAD + code], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def _here(source: str, name: str):
+    assert kernels._ahead is None  # the reference is numba's JIT
+    scope: dict = {}
+    exec(source, scope)
+    return scope[name]()
+
+
+def test_the_ahead_of_time_router_gives_the_jits_routes():
+    got = _ahead(ROUTES + "print(json.dumps(routes()))")
+    assert got == json.loads(json.dumps(_here(ROUTES, "routes")))
+
+
+def test_ahead_of_time_simulations_equal_the_jits():
+    # own-route's router, greedy's chains, CBBA's auction and the robots' message merge
+    got = _ahead(SIMULATIONS + "print(json.dumps(simulations()))")
+    assert got == json.loads(json.dumps(_here(SIMULATIONS, "simulations")))
+
+
+def test_a_robot_process_never_loads_numba():
+    code = (
+        "from halo_vrp.online.runtime import robot_node\n"
+        "from halo_vrp.online.policies.registry import get_policy\n"
+        "from halo_vrp.online.robot.robots import warm_up\n"
+        "for name in ('own-route', 'greedy', 'cbba'):\n"
+        "    warm_up(get_policy(name))\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
+        "('numba', 'llvmlite', 'torch'))))"
+    )
+    assert _ahead(code) == []
+
+
+def test_wrong_arguments_are_refused_and_the_switch_comes_first():
+    code = (
+        "import numpy as np\n"
+        "from halo_vrp.online.policies.greedy import _nearest_chain\n"
+        "out = [_nearest_chain(0, 0.0, np.zeros((2, 2))).tolist()]\n"
+        "for bad in (np.zeros((2, 2), np.float32), np.zeros((2, 4))[:, ::2], np.zeros(4)):\n"
+        "    try:\n"
+        "        _nearest_chain(0.0, 0.0, bad)\n"
+        "    except TypeError as e:\n"
+        "        out.append(str(e))\n"
+        "print(json.dumps(out))"
+    )
+    got = _ahead(code)
+    assert got[0] == [0, 1]
+    assert len(got) == 4 and all("wants a C-contiguous 2-d float64 array" in e for e in got[1:])
+    nearest_chain(np.zeros(2), np.eye(2))
+    with pytest.raises(RuntimeError, match="after the JIT compiled"):
+        kernels.use_ahead_of_time()  # this process has run the JIT's chain
+
+
+def test_every_kernel_with_a_signature_is_in_the_build():
+    for name in ("halo_vrp.baselines.polish", "halo_vrp.online.policies.halo", *kernels.SOURCES):
+        import_module(name)
+    signed = {k.py_func.__module__ for k in kernels._REGISTRY.values() if k.signature}
+    assert signed == set(kernels.SOURCES)
+
+
+@pytest.mark.slow
+def test_without_a_c_compiler_the_jit_runs_and_says_so(tmp_path):
+    code = (
+        "import json, logging, sys\n"
+        "import numpy as np\n"
+        "from halo_vrp import kernels\n"
+        "from halo_vrp.online.policies.greedy import nearest_chain\n"
+        "logging.basicConfig()\n"
+        "print(json.dumps([kernels.use_ahead_of_time(), "
+        "nearest_chain(np.zeros(2), np.eye(2)).tolist(), 'numba' in sys.modules]))"
+    )
+    env = {"PATH": "/usr/bin:/bin", "CC": str(tmp_path / "no-cc"), "XDG_CACHE_HOME": str(tmp_path)}
+    env["PYTHONPATH"] = ":".join(sys.path)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.splitlines()[-1]) == [False, [0, 1], True]
+    warnings = [line for line in done.stderr.splitlines() if "no ahead-of-time kernels" in line]
+    assert len(warnings) == 1
+    assert not list((tmp_path / "halo-vrp" / "kernels").glob("*/manifest.json"))
