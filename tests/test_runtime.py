@@ -102,10 +102,25 @@ def _spam(endpoint: str, name: str, stop: threading.Event) -> None:
     session.close()
 
 
+def test_the_plan_topic_is_announced_as_rmw_zenohs_graph_reads_it():
+    from halo_vrp.online.runtime.ros import graph_tokens, path_key, path_topic
+
+    node, pub = (t.split("/") for t in graph_tokens("ci", 2, "5e1f"))
+    # rmw_zenoh drops a token with fewer parts or an empty one
+    assert len(node) == 9 and len(pub) == 13 and all(node) and all(pub)
+    assert node[0] == pub[0] == "@ros2_lv" and (node[5], pub[5]) == ("NN", "MP")
+    assert node[3] == node[4] == pub[3] != pub[4]  # the node's id, the publisher's own
+    assert node[6:9] == pub[6:9] == ["%", "%halo%ci", "robot_2"]
+    assert pub[9].replace("%", "/") == path_topic("ci", 2)
+    assert "/".join([pub[1], pub[9][1:].replace("%", "/"), *pub[10:12]]) == path_key("ci", 2)
+    qos = pub[12].split(":")  # reliability, durability, history, deadline, lifespan, liveliness
+    assert [len(q.split(",")) for q in qos] == [1, 1, 2, 2, 2, 3]
+
+
 @pytest.mark.slow
 def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     """Three robot processes and the world on loopback, garbage on the robots' keys."""
-    from halo_vrp.online.runtime.ros import decode_path, path_key
+    from halo_vrp.online.runtime.ros import DEFAULT_QOS, decode_path, path_key
     from halo_vrp.online.runtime.transport import Inbox, open_session
     from halo_vrp.online.runtime.world_node import run_world
     from halo_vrp.online.world import Scenario
@@ -139,11 +154,16 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
     spam.start()
     session = open_session(endpoint)
     plans = Inbox(session, path_key("ci", 2))  # robot 2's plans, as ROS 2 would hear them
+    graph: set[str] = set()  # and what ROS 2's graph hears of the robots (tokens, once)
+    announced = session.liveliness().declare_subscriber(
+        "@ros2_lv/0/**", lambda s: graph.add(str(s.key_expr)), history=True
+    )
     try:
         result, _ = run_world(mission, session, trace=True, deadline=60.0)
     finally:
         stop.set()
         spam.join()
+        announced.undeclare()
         session.close()
         logs = [p.communicate(timeout=30)[1] for p in robots]
         router.close()
@@ -160,6 +180,8 @@ def test_a_lockstep_mission_over_zenoh_is_the_simulation(tmp_path):
         assert all(np.isclose(tasks, p).all(axis=1).any() for p in points[1:])
         heard += len(points) > 1
     assert heard > 0
+    assert sum("/MP/" in k and k.endswith(f"/{DEFAULT_QOS}") for k in graph) == 3
+    assert sum("/NN/" in k for k in graph) == 3
 
 
 def _robot(path, i, endpoint):

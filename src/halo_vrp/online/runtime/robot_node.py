@@ -18,7 +18,7 @@ from halo_vrp.online.policies.registry import get_policy
 from halo_vrp.online.robot.robots import Robots, warm_up
 from halo_vrp.online.runtime import JOIN_S
 from halo_vrp.online.runtime.mission import Mission
-from halo_vrp.online.runtime.ros import attachment, encode_path, path_key
+from halo_vrp.online.runtime.ros import attachment, encode_path, graph_tokens, path_key
 from halo_vrp.online.runtime.schema import (
     MessageError,
     decode,
@@ -46,6 +46,12 @@ class RobotNode:
         self.sent = {i: publisher(session, key(mission.name, i, "message")) for i in ids}
         # each plan also as a ROS 2 nav_msgs/Path, for a ROS 2 system on the same router
         self.paths = {i: publisher(session, path_key(mission.name, i)) for i in ids}
+        zid = str(session.info.zid())
+        self._graph = [  # held for the session: ROS 2's graph lists the plan topics meanwhile
+            session.liveliness().declare_token(token)
+            for i in ids
+            for token in graph_tokens(mission.name, i, zid)
+        ]
         self._path_sent: dict[int, tuple] = {}
         keys = [key(mission.name, i, topic) for i in ids for topic in ("obs", "inbox")]
         self.inbox = Inbox(session, [*keys, end_key(mission.name)])
