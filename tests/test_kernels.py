@@ -142,3 +142,20 @@ def test_without_a_c_compiler_the_jit_runs_and_says_so(tmp_path):
     warnings = [line for line in done.stderr.splitlines() if "no ahead-of-time kernels" in line]
     assert len(warnings) == 1
     assert not list((tmp_path / "halo-vrp" / "kernels").glob("*/manifest.json"))
+
+
+def test_an_unwritable_cache_is_one_line_and_the_jit(tmp_path):
+    (tmp_path / "file").write_text("")  # a cache root that is not a folder
+    code = (
+        "import json, logging\n"
+        "from halo_vrp import kernels\n"
+        "logging.basicConfig()\n"
+        "print(json.dumps(kernels.use_ahead_of_time()))"
+    )
+    env = {"PATH": "/usr/bin:/bin", "XDG_CACHE_HOME": str(tmp_path / "file")}
+    env["PYTHONPATH"] = ":".join(sys.path)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) is False
+    assert done.stderr.count("no ahead-of-time kernels (cannot write") == 1
+    assert "Traceback" not in done.stderr

@@ -64,7 +64,9 @@ def kernel(*, signature: str | None = None, **options) -> Callable[[Callable], K
     """Declare ``fn`` a kernel: ``numba.njit(cache=True, **options)`` at its first call.
 
     ``signature`` (numba's notation, for example ``"i8[::1](f8, f8, f8[:, ::1])"``) also builds
-    it into the ahead-of-time extension; every array there is C-contiguous.
+    it into the ahead-of-time extension; every array there is C-contiguous. A kernel calls
+    another by a bare name of its module (``from ... import``, not ``module.kernel``): numba
+    finds its callees among those names.
     """
 
     def declare(fn: Callable) -> Kernel:
@@ -190,18 +192,26 @@ def built() -> Path:
         return folder
     import fcntl  # POSIX: the robot runtime's platforms
 
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    with open(folder.parent / f"{folder.name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (folder / "manifest.json").exists():
-            tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder.parent))
-            code = f"from halo_vrp.kernels import build; build({str(tmp)!r})"
-            done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-            if done.returncode != 0:
-                shutil.rmtree(tmp, ignore_errors=True)
-                raise BuildError(_reason(done.stderr) or f"exit {done.returncode}")
-            os.replace(tmp, folder)
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        with open(folder.parent / f"{folder.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (folder / "manifest.json").exists():
+                _build_into(folder)
+    except OSError as e:
+        raise BuildError(f"cannot write {folder.parent}: {e.strerror or e}") from None
     return folder
+
+
+def _build_into(folder: Path) -> None:
+    # built beside it and renamed: a process never sees half an extension
+    tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder.parent))
+    code = f"from halo_vrp.kernels import build; build({str(tmp)!r})"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if done.returncode != 0:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise BuildError(_reason(done.stderr) or f"exit {done.returncode}")
+    os.replace(tmp, folder)
 
 
 def _reason(stderr: str) -> str:
@@ -276,11 +286,13 @@ def _checked(fn: Callable, name: str, arguments: list) -> Callable:
 
 
 def _key() -> str:
-    """This installation's build: package, numba and Python versions, the CPU, the source."""
+    """This installation's build: the package's, numba's, numpy's (the extension is built
+    against its C API) and Python's versions, the CPU, the source."""
     import halo_vrp
 
     h = hashlib.sha256()
-    for part in (halo_vrp.__version__, version("numba"), sys.version, platform.machine(), _cpu()):
+    versions = (halo_vrp.__version__, version("numba"), np.__version__, sys.version)
+    for part in (*versions, platform.machine(), _cpu()):
         h.update(part.encode() + b"\0")
     package = Path(__file__).parent
     for name in (__name__, *SOURCES):
