@@ -80,8 +80,9 @@ def kernel(*, signature: str | None = None, **options) -> Callable[[Callable], K
 class Kernel:
     """A kernel declared with ``kernel``: calls compile it, then run the compiled function.
 
-    Once compiled, the module's global of the same name is the compiled function itself, so that
-    later calls skip this object and numba, compiling a caller, finds a dispatcher there.
+    Once numba has it, the module's global of the same name is numba's dispatcher, so that later
+    calls skip this object and numba, compiling a caller, finds a dispatcher there. A kernel
+    taken from the extension stays behind this object, which checks its arguments.
     """
 
     def __init__(self, fn: Callable, options: dict, signature: str | None) -> None:
