@@ -34,11 +34,8 @@ import time
 from pathlib import Path
 
 from halo_vrp.bench.provenance import header
-from halo_vrp.kernels import built
 from halo_vrp.online import SimConfig
-from halo_vrp.online.policies.registry import get_policy
-from halo_vrp.online.robot.robots import warm_up
-from halo_vrp.online.runtime.launch import free_endpoint, robot_groups
+from halo_vrp.online.runtime.launch import compile_for_robots, free_endpoint, robot_groups
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.schema import decode, key
 from halo_vrp.online.runtime.transport import Inbox, open_session
@@ -66,8 +63,7 @@ def mission(
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
-    built()  # as ``halo mission``: compiled once, loaded by every robot
-    warm_up(get_policy(policy))
+    compile_for_robots(policy)  # as ``halo mission`` does
 
     def robots(a: int, b: int) -> subprocess.Popen:
         return subprocess.Popen(

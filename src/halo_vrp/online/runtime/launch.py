@@ -32,6 +32,21 @@ def robot_groups(num_robots: int, processes: int) -> list[tuple[int, int]]:
     return [(a, b - 1) for a, b in zip(cuts, cuts[1:], strict=False)]
 
 
+def compile_for_robots(policy_name: str) -> None:
+    """Compile once, in this process, what the robot processes of a ``policy_name`` mission
+    will load: the ahead-of-time extension and, through numba's cache, the policy's other
+    kernels. On a fresh install ten robot processes each compiling the same kernels on two
+    cores took over two minutes."""
+    policy = get_policy(policy_name)
+    if policy.central:  # the world refuses it
+        return
+    try:
+        built()
+    except BuildError:
+        pass  # each robot says why in one line, and runs numba's JIT
+    warm_up(policy)
+
+
 def run_mission(
     mission: Mission,
     json_path: str,
@@ -66,16 +81,7 @@ def run_mission(
             world_cmd += ["--deadline", str(deadline)]
         world_cmd += ["--lockstep"] if hz is None else ["--hz", str(hz)]
         world = subprocess.Popen(world_cmd, stderr=subprocess.PIPE, text=True)
-        # compiled once here, the robot processes load the result: on a fresh install ten of
-        # them each compiling the same kernels on two cores took over two minutes. Robots take
-        # their own kernels from the ahead-of-time build, the rest (halo's) from numba's cache
-        policy = get_policy(mission.policy)
-        if not policy.central:  # the world refuses it
-            try:
-                built()
-            except BuildError:
-                pass  # each robot says why in one line, and runs numba's JIT
-            warm_up(policy)
+        compile_for_robots(mission.policy)
         robots = [
             subprocess.Popen(
                 [*me, "robot", "--mission", str(path), "--ids", f"{a}-{b}", "--connect", endpoint]
