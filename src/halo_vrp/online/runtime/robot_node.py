@@ -52,7 +52,7 @@ class RobotNode:
             for i in ids
             for token in graph_tokens(mission.name, i, zid)
         ]
-        self._path_sent: dict[int, tuple] = {}
+        self._path_sent: dict[int, tuple[tuple, int]] = {}  # robot -> its last plan, how many
         keys = [key(mission.name, i, topic) for i in ids for topic in ("obs", "inbox")]
         self.inbox = Inbox(session, [*keys, end_key(mission.name)])
         self.sides: dict[int, Robots] = {}  # world -> its robot side
@@ -187,11 +187,12 @@ class RobotNode:
         """Robot ``i``'s plan as a ``nav_msgs/Path`` (from where it is through its tasks),
         when it changed."""
         plan = tuple(side.plans[i])
-        if self._path_sent.get(i) == plan:
+        last, sent = self._path_sent.get(i, ((), 0))
+        if sent and last == plan:
             return
-        self._path_sent[i] = plan
+        self._path_sent[i] = plan, sent + 1  # rmw_zenoh's sequence number counts per publisher
         points = np.vstack([side.pos[i][None], side.task_xy[list(plan)].reshape(-1, 2)])
-        extra = attachment(len(self._path_sent), int(t * 1e9), f"{self.mission.name}/{i}")
+        extra = attachment(sent + 1, int(t * 1e9), f"{self.mission.name}/{i}")
         self.paths[i].put(encode_path(points, t), attachment=extra)
 
 
