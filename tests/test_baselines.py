@@ -8,6 +8,7 @@ import pytest
 from halo_vrp import HaloError, Instance, Solution, generate
 from halo_vrp.baselines import polish, solve_ortools, solve_sweep
 from halo_vrp.instance import route_length
+from halo_vrp.solve import default_method, solve
 
 CASES = {
     "centre": generate(40, 4, seed=1),
@@ -237,3 +238,20 @@ def test_lkh_takes_a_matrix_with_service_times():
     assert solve_lkh(unit, time_limit_s=1).makespan() == pytest.approx(10.5)
     with pytest.raises(HaloError, match="one speed"):
         solve_lkh(HAND, time_limit_s=1)
+
+
+def test_costs_symmetric_to_rounding_are_made_symmetric():
+    # depot, then tasks at 3 and 4 along a line; one way of one pair off by 1e-12 relative
+    # (shortest paths summed in another order), another by 1e-6 (a real difference)
+    line = np.array([[0, 3, 4], [3, 0, 1], [4, 1, 0]], float)
+    near = line.copy()
+    near[1, 0] *= 1 + 1e-12
+    inst = Instance(np.zeros((2, 2)), np.zeros((1, 2)), 1, costs=near)
+    assert inst.symmetric and default_method(inst) == "anytime"
+    np.testing.assert_array_equal(inst.costs, inst.costs.T)
+    assert inst.costs[0, 1] == pytest.approx(3.0, rel=1e-12)
+    # by hand: 0 -> 3 -> 4 -> 0 is 3 + 1 + 4 = 8, whichever way round
+    assert solve(inst, iterations=10).makespan() == pytest.approx(8.0)
+    far = line.copy()
+    far[1, 0] *= 1 + 1e-6
+    assert not Instance(np.zeros((2, 2)), np.zeros((1, 2)), 1, costs=far).symmetric

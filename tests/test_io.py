@@ -291,3 +291,49 @@ def test_explicit_form_gives_the_same_answer_as_coordinates(tmp_path, method):
     a, b = solve(inst, method, seed=1), solve(explicit, method, seed=1)
     assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
     assert a.makespan() == b.makespan()
+
+
+ROWS_OUT_OF_ORDER = """NAME: ids
+TYPE: MTSP
+DIMENSION: 3
+EDGE_WEIGHT_TYPE: EUC_2D
+NODE_COORD_SECTION
+1 0 0
+3 10 0
+2 1 0
+SERVICE_TIME_SECTION
+1 0
+2 5
+3 0
+"""
+
+
+def test_node_ids_are_taken_from_the_rows_not_their_order(tmp_path):
+    # node 1 the depot at 0, node 2 at 1 with service 5, node 3 at 10: with two robots one
+    # goes to node 3 and back (20), the other serves node 2 (1 + 5 + 1 = 7); optimum 20
+    path = tmp_path / "ids.vrp"
+    path.write_text(ROWS_OUT_OF_ORDER)
+    inst = io.read(path, 2)[0]
+    np.testing.assert_array_equal(inst.task_ids, [2, 3])
+    np.testing.assert_array_equal(inst.tasks, [[1, 0], [10, 0]])
+    np.testing.assert_array_equal(inst.service, [5, 0])
+    assert solve(inst, iterations=20).makespan() == pytest.approx(20.0)
+    assert solve(inst, "ortools", time_limit_s=0.5).makespan() == pytest.approx(20.0)
+
+
+@pytest.mark.parametrize(
+    "old, new, message",
+    [
+        ("3 10 0\n", "2 10 0\n", "NODE_COORD_SECTION lists node 2 twice"),
+        ("3 10 0\n", "4 10 0\n", "NODE_COORD_SECTION lists node 4, outside 1..3"),
+        ("3 10 0\n", "0 10 0\n", "NODE_COORD_SECTION lists node 0, outside 1..3"),
+        ("3 10 0\n", "x3 10 0\n", "not an integer"),
+        ("2 5\n3 0\n", "2 5\n2 0\n", "SERVICE_TIME_SECTION lists node 2 twice"),
+        ("2 5\n3 0\n", "3 5\n4 0\n", "SERVICE_TIME_SECTION lists node 4, outside 1..3"),
+    ],
+)
+def test_repeated_or_unknown_node_ids_are_one_error(tmp_path, old, new, message):
+    path = tmp_path / "ids.vrp"
+    path.write_text(ROWS_OUT_OF_ORDER.replace(old, new))
+    with pytest.raises(HaloError, match=message):
+        io.read(path, 2)

@@ -72,3 +72,18 @@ def test_asymmetric_costs_default_to_ortools_and_anytime_refuses_them():
     assert default_method(inst) == "ortools"
     with pytest.raises(HaloError, match="symmetric"):
         solve(inst, "anytime")
+
+
+@pytest.mark.parametrize("speeds", [[1.0, 2.0], [2.0, 1.0]])
+def test_halo_gives_the_fast_robot_more_tasks(speeds):
+    # four tasks 5 from the depot, a quarter turn apart; by hand over the splits: the slow
+    # robot (speed 1) takes one (10), the fast one (speed 2) the other three round the
+    # square's three sides, (5 + 5 sqrt 2 + 5 sqrt 2 + 5) / 2 = 5 + 5 sqrt 2 = 12.07; two each
+    # costs the slow robot 10 + 5 sqrt 2 = 17.07, all four on the fast one 15.6
+    tasks = np.array([[5, 0], [0, 5], [-5, 0], [0, -5]], float)
+    inst = Instance(tasks, np.zeros((1, 2)), 2, speeds=speeds)
+    optimum = 5 + 5 * np.sqrt(2)
+    solution = solve(inst, "halo")
+    assert solution.makespan() == pytest.approx(optimum)
+    fast = int(np.argmax(speeds))
+    assert len(solution.routes[fast]) == 3

@@ -8,9 +8,10 @@ another is given):
 - **load feedback** (``load_rounds``, on by default): a one-shot network balances loads only
   through what message passing tells each robot, and greedy decoding of it left the longest
   route about 8 % above the mean at 5 robots. Each round takes the hard allocation, estimates
-  every robot's route with the convex hull of its tasks (``halo_vrp.load_rounds``) and
-  prices the robots above the mean (``u_ji -= a_r x_ri``, gains ``a_r = 4 x 0.95^r``); the
-  prices of the round with the shortest estimated longest route are kept. No router call.
+  every robot's route time (the convex hull of its tasks over its speed, plus their service
+  times: ``halo_vrp.load_rounds``) and prices the robots above the mean (``u_ji -= a_r x_ri``,
+  gains ``a_r = 4 x 0.95^r``); the prices of the round with the shortest estimated longest
+  route are kept. No router call.
 - **anchor turns** (``turns``, 4 by default, 1 above 20 robots): the network's scores under
   ``T`` turns of its anchors (``turn_shifts``), one forward pass for all of them, each turn
   with its own load rounds and its greedy allocation (each task to its most probable robot);
@@ -80,23 +81,39 @@ def load_gains(rounds: int) -> np.ndarray:
     return np.float32(LOAD_PRICE) * np.float32(LOAD_DECAY) ** np.arange(rounds, dtype=np.float32)
 
 
-def load_prices(u, task_xy, robot_xy, depot_xy, view=None, robot_mask=None, rounds=LOAD_ROUNDS):
+def load_prices(
+    u,
+    task_xy,
+    robot_xy,
+    depot_xy,
+    view=None,
+    robot_mask=None,
+    rounds=LOAD_ROUNDS,
+    *,
+    service=None,
+    speeds=None,
+):
     """The prices (B, 1, M) of ``rounds`` load-feedback rounds (module docstring), the best
     round's, to subtract from the scores ``u`` (B, N, M).
 
-    ``task_xy`` (B, N, 2), ``robot_xy`` / ``depot_xy`` (B, M, 2) in any units (the estimate's
-    ratios do not depend on them); ``view`` (B, N, M) and ``robot_mask`` (B, M), bool: who sees
-    what and which robots are real (default: everyone, all of them).
+    ``task_xy`` (B, N, 2), ``robot_xy`` / ``depot_xy`` (B, M, 2) in the instance's units;
+    ``view`` (B, N, M) and ``robot_mask`` (B, M), bool: who sees what and which robots are real
+    (default: everyone, all of them); ``service`` (B, N) and ``speeds`` (B, M): the tasks'
+    service times and the robots' speeds, which the loads are times of (default: none, 1).
     """
     u = np.asarray(u, np.float32)
     b, n, m = u.shape
     view = np.ones((b, n, m), np.bool_) if view is None else np.asarray(view, np.bool_)
     robot_mask = np.ones((b, m), np.bool_) if robot_mask is None else np.asarray(robot_mask)
+    service = np.zeros((b, n)) if service is None else np.broadcast_to(service, (b, n))
+    speeds = np.ones((b, m)) if speeds is None else np.broadcast_to(speeds, (b, m))
     gains = load_gains(rounds)
     x = hull_rounds(
         u,
         view,
         *(np.asarray(a, np.float64) for a in (task_xy, robot_xy, depot_xy)),
+        np.ascontiguousarray(service, np.float64),
+        np.ascontiguousarray(speeds, np.float64),
         robot_mask.astype(np.bool_),
         gains.astype(np.float64),
         True,
@@ -182,7 +199,8 @@ def decode(
     u = np.asarray(scores(*(a.astype(np.float32) for a in one), turn_shifts(turns)), np.float32)
     if load_rounds:  # every robot sees every task offline: no view, no padding
         starts, ends, tasks = (np.repeat(a, turns, 0) for a in one)
-        u = u - load_prices(u, tasks, starts, ends, rounds=load_rounds)
+        times = dict(service=instance.service_times, speeds=instance.robot_speeds)
+        u = u - load_prices(u, tasks, starts, ends, rounds=load_rounds, **times)
     assign = u.argmax(-1)  # (T, N): the softmax keeps the order
     if samples:
         drawn = sample_allocations(u, samples, np.random.default_rng(int(seed)))

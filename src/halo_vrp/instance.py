@@ -45,9 +45,16 @@ def _vector(name: str, value, n: int, positive: bool) -> np.ndarray:
     return arr
 
 
+# Matrices computed from symmetric data (shortest paths summed in another order each way) come
+# out symmetric to rounding only: within this relative difference both ways they are made
+# exactly symmetric, so that the methods for symmetric costs take them.
+SYMMETRY_RTOL = 1e-9
+
+
 def check_costs(value, node_ids: np.ndarray) -> np.ndarray:
     """A travel-cost matrix over the nodes ``node_ids`` (in its rows' order), checked: square,
-    finite, non-negative, zero on the diagonal. Read-only."""
+    finite, non-negative, zero on the diagonal; symmetric within ``SYMMETRY_RTOL`` made exactly
+    symmetric (the mean of both ways). Read-only."""
     n = len(node_ids)
     try:
         arr = np.asarray(value, dtype=np.float64)
@@ -66,6 +73,8 @@ def check_costs(value, node_ids: np.ndarray) -> np.ndarray:
                 f"the cost matrix has {what} from node {node_ids[i]} to node {node_ids[j]}"
                 f" ({arr[i, j]})"
             )
+    if not np.array_equal(arr, arr.T) and np.allclose(arr, arr.T, rtol=SYMMETRY_RTOL, atol=0):
+        arr = (arr + arr.T) / 2  # a + b == b + a in floating point: exactly symmetric
     arr.setflags(write=False)
     return arr
 

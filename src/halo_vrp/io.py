@@ -62,22 +62,28 @@ _SECTIONS = {"node_coord", "depot", "edge_weight", "service_time", "display_data
 _TYPES = {"TSP", "ATSP", "MTSP", "CVRP", "VRP"}
 
 
+def _section_end(lines: list[str], start: int) -> int:
+    """The line after the section whose header is ``lines[start]``, by vrplib's own rule: the
+    next ``*_SECTION`` line or ``EOF``."""
+    return next(
+        (i for i in range(start + 1, len(lines)) if "_SECTION" in lines[i] or "EOF" in lines[i]),
+        len(lines),
+    )
+
+
 def _split_edge_weights(text: str) -> tuple[str, np.ndarray | None]:
     """The file without its ``EDGE_WEIGHT_SECTION``, and that section's values in order.
 
     vrplib unpacks only two of TSPLIB's matrix layouts and fails on the others, so the section
-    is taken out before vrplib reads the rest (its end is found by vrplib's own rule: the next
-    ``*_SECTION`` line or ``EOF``) and unpacked by ``halo_vrp.edge_weights.unpack_matrix``.
+    is taken out before vrplib reads the rest and unpacked by
+    ``halo_vrp.edge_weights.unpack_matrix``.
     """
     lines = text.splitlines()
     heads = [i for i, line in enumerate(lines) if "EDGE_WEIGHT_SECTION" in line]
     if not heads:
         return text, None
     start = heads[0]
-    stop = next(
-        (i for i in range(start + 1, len(lines)) if "_SECTION" in lines[i] or "EOF" in lines[i]),
-        len(lines),
-    )
+    stop = _section_end(lines, start)
     body = " ".join(line for line in lines[start + 1 : stop] if not line.strip().startswith("#"))
     try:
         values = np.array(body.split(), dtype=np.float64)
@@ -86,7 +92,46 @@ def _split_edge_weights(text: str) -> tuple[str, np.ndarray | None]:
     return "\n".join(lines[:start] + lines[stop:]), values
 
 
-def _coords(data: dict, key: str, label: str, n: int | None) -> np.ndarray:
+# Sections with one row per node, each row opening with the node's id.
+_NODE_SECTIONS = ("node_coord", "display_data", "service_time", "demand")
+
+
+def _node_ids(text: str) -> dict[str, list[str]]:
+    """Each node section's first column (the node ids as written), in the file's row order.
+
+    vrplib drops that column and keeps the rows in file order, which TSPLIB does not require
+    to be the ids' order, so the ids are read here, beside it.
+    """
+    lines = [line.strip() for line in text.splitlines()]
+    lines = [line for line in lines if line and not line.startswith("#")]  # vrplib's text2lines
+    ids = {}
+    for start, head in enumerate(lines):
+        name = head.strip(" :").removesuffix("_SECTION").lower()
+        if "_SECTION" in head and name in _NODE_SECTIONS:
+            ids[name] = [line.split()[0] for line in lines[start + 1 : _section_end(lines, start)]]
+    return ids
+
+
+def _id_order(ids: list[str], label: str) -> np.ndarray:
+    """The rows of a node section in id order, for ids that number the nodes ``1..n`` once
+    each (``n`` the section's rows, already checked against ``DIMENSION``)."""
+    try:
+        nodes = np.array([int(tok) for tok in ids], dtype=np.int64)
+    except ValueError:
+        bad = next(tok for tok in ids if not tok.lstrip("+-").isdigit())
+        raise HaloError(f"{label} has a node id that is not an integer ({bad!r})") from None
+    n = len(nodes)
+    outside = (nodes < 1) | (nodes > n)
+    if outside.any():
+        raise HaloError(f"{label} lists node {nodes[outside][0]}, outside 1..{n}")
+    seen = np.bincount(nodes, minlength=n + 1)
+    if (seen > 1).any():
+        raise HaloError(f"{label} lists node {int(np.argmax(seen > 1))} twice")
+    return np.argsort(nodes)
+
+
+def _coords(data: dict, ids: dict, key: str, label: str, n: int | None) -> np.ndarray:
+    """A coordinate section's rows ``(n, 2)`` in node-id order."""
     try:
         coords = np.asarray(data[key], dtype=np.float64)
     except (TypeError, ValueError):
@@ -95,26 +140,31 @@ def _coords(data: dict, key: str, label: str, n: int | None) -> np.ndarray:
         raise HaloError(f"{label} must hold 2-D coordinates")
     if n is not None and len(coords) != n:
         raise HaloError(f"DIMENSION is {n} but {label} holds {len(coords)} nodes")
+    coords = coords[_id_order(ids[key], label)]
     bad = ~np.isfinite(coords).all(axis=1)
     if bad.any():
         raise HaloError(f"node {int(np.argmax(bad)) + 1} has a non-finite coordinate")
     return coords
 
 
-def _node_values(data: dict, key: str, label: str, n: int) -> np.ndarray:
+def _node_values(data: dict, ids: dict, key: str, label: str, n: int) -> np.ndarray:
+    """A section of one number per node, ``(n,)`` in node-id order."""
     try:
         values = np.asarray(data[key], dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise HaloError(f"{label} must hold one number per node") from None
     if values.shape != (n,):
         raise HaloError(f"{label} holds {values.size} values for {n} nodes")
-    return values
+    return values[_id_order(ids[key], label)]
 
 
 def read_vrplib(
     path: str | Path, num_robots: int | None = None, *, tsplib_rounding: bool = False
 ) -> Instance:
-    """A VRPLIB/TSPLIB file: node ``i`` of the file gets id ``i + 1``.
+    """A VRPLIB/TSPLIB file, its nodes numbered ``1..n`` by the ids on their rows.
+
+    Each node section (``NODE_COORD_SECTION``, ``SERVICE_TIME_SECTION``, ...) may list its
+    nodes in any order; an id repeated, missing or outside ``1..n`` is refused.
 
     Costs follow ``EDGE_WEIGHT_TYPE`` (``EUC_2D`` as float distances unless
     ``tsplib_rounding``; the other coordinate types as TSPLIB or vrplib define them; ``EXPLICIT``
@@ -135,6 +185,7 @@ def read_vrplib(
         data = vrplib.parse.parse_vrplib(text, compute_edge_weights=False)
     except Exception as exc:  # vrplib raises many types on malformed text
         raise HaloError(f"malformed VRPLIB file ({type(exc).__name__}: {exc})") from None
+    ids = _node_ids(text)
     problem = str(data.get("type", "TSP")).upper()
     if problem not in _TYPES:
         raise HaloError(f"TYPE {problem} is not supported (min-max routing reads {sorted(_TYPES)})")
@@ -155,7 +206,7 @@ def read_vrplib(
         ("display_data", "DISPLAY_DATA_SECTION"),
     ):
         if key in data:
-            coords = _coords(data, key, label, n)
+            coords = _coords(data, ids, key, label, n)
             break
     n = len(coords) if n is None and coords is not None else n
     if kind == "EXPLICIT":
@@ -176,6 +227,8 @@ def read_vrplib(
         costs = check_costs(costs, np.arange(1, n + 1))  # before an embedding reads it
     if embedded:
         coords = embed(costs)
+    if "demand" in data and np.ndim(data["demand"]) == 1:  # zeros: only its ids matter
+        _node_values(data, ids, "demand", "DEMAND_SECTION", n)
     depot = np.atleast_1d(np.asarray(data.get("depot", [0]), dtype=np.int64))
     if len(depot) == 0 or depot.min() < 0 or depot.max() >= n:
         shown = (depot + 1).tolist()
@@ -188,7 +241,7 @@ def read_vrplib(
             service = np.full(n, float(data["service_time"]))
             service[depot] = 0.0
         else:
-            service = _node_values(data, "service_time", "SERVICE_TIME_SECTION", n)
+            service = _node_values(data, ids, "service_time", "SERVICE_TIME_SECTION", n)
     if num_robots is None:
         if "vehicles" not in data:
             raise HaloError("no VEHICLES field; give the number of robots (--robots)")

@@ -8,6 +8,9 @@ price of the robots above the mean::
     x_ri  = L_i / mean_i' L_i' - 1
     b_i  += a_r x_ri
 
+A robot's load is the time its route would take: the estimated length below over its speed,
+plus its tasks' service times (the network sees neither).
+
 With ``keep_best`` the prices stop at the round whose allocation has the shortest estimated
 longest route (the rounds after it get ``x = 0``): prices of a discrete allocation never settle
 exactly, and the last round is seldom the best one. No router is called.
@@ -117,12 +120,14 @@ def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
 
 
 @kernel()
-def hull_rounds(u, view, task_xy, robot_xy, depot_xy, robot_mask, gains, keep_best) -> np.ndarray:
+def hull_rounds(
+    u, view, task_xy, robot_xy, depot_xy, service, speed, robot_mask, gains, keep_best
+) -> np.ndarray:
     """The relative excess loads ``x`` (R, B, M) of ``R = len(gains)`` rounds (module docstring).
 
     ``u`` (B, N, M) scores; ``view`` (B, N, M) bool; ``task_xy`` (B, N, 2), ``robot_xy`` /
-    ``depot_xy`` (B, M, 2); ``robot_mask`` (B, M) bool; ``gains`` (R,). Padding robots get
-    ``x = 0``.
+    ``depot_xy`` (B, M, 2); ``service`` (B, N) each task's service time; ``speed`` (B, M) each
+    robot's speed; ``robot_mask`` (B, M) bool; ``gains`` (R,). Padding robots get ``x = 0``.
     """
     rounds = gains.shape[0]
     b, n, m = u.shape
@@ -141,6 +146,12 @@ def hull_rounds(u, view, task_xy, robot_xy, depot_xy, robot_mask, gains, keep_be
                     if view[g, j, i] and u[g, j, i] - price[i] > top:
                         top, assign[j], seen[j] = u[g, j, i] - price[i], i, True
             hull_load(assign, task_xy[g], robot_xy[g], depot_xy[g], seen, load)
+            busy = np.zeros(m)
+            for j in range(n):
+                if seen[j]:
+                    busy[assign[j]] += service[g, j]
+            for i in range(m):
+                load[i] = load[i] / speed[g, i] + busy[i]
             longest = 0.0
             for i in range(m):
                 if robot_mask[g, i]:

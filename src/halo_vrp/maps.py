@@ -200,6 +200,9 @@ def map_instance(
     """An instance on a map: a depot and ``num_tasks`` tasks at distinct vertices, costs the
     shortest paths between them, and the map that draws its routes.
 
+    Tasks are drawn uniformly among the vertices the depot can reach and return from; on a grid,
+    among the free cells beside a shelf (where picking happens) when there are enough.
+
     Parameters
     ----------
     base
@@ -209,9 +212,6 @@ def map_instance(
         lowest edge.
     service
         Service time of every task.
-
-    Tasks are drawn uniformly among the vertices the depot can reach and return from; on a grid,
-    among the free cells beside a shelf (where picking happens) when there are enough.
     """
     rng = np.random.default_rng(seed)
     if depot is None:  # a dock at the front: the middle of the map's lowest edge

@@ -214,6 +214,11 @@ class CBBA(Policy):
     from their messages) and keeps its own bundle; its neighbours run theirs, over the same
     merged knowledge, and so reach the same split where their views agree.
 
+    A robot heads on to the task it was heading to while that task stays in its bundle: the
+    bundles of robots at the edge of each other's range can alternate step by step, and
+    with them the bundle's first task (at (10, 100), `tau` 0.3, seed 6, a robot swung between
+    two plans 0.05 from four of its tasks until the run's time limit).
+
     Parameters
     ----------
     sticky
@@ -223,11 +228,6 @@ class CBBA(Policy):
         robots at the edge of each other's radio range can trade the same tasks forever: each
         contact gives a task to one, each parting, re-auctioned alone, to the other, which
         walks them back into contact (measured: a run that never ended, every task done).
-
-    A robot heads on to the task it was heading to while that task stays in its bundle: the
-    bundles of robots at the edge of each other's range can alternate step by step, and
-    with them the bundle's first task (at (10, 100), `tau` 0.3, seed 6, a robot swung between
-    two plans 0.05 from four of its tasks until the run's time limit).
     """
 
     sticky: bool = True
