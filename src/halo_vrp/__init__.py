@@ -7,6 +7,7 @@ path starts quickly.
 """
 
 from importlib import import_module
+from importlib.metadata import version
 
 from halo_vrp.errors import HaloError
 from halo_vrp.generate import generate
@@ -16,7 +17,7 @@ from halo_vrp.solve import solve
 
 _LAZY = {"read": "halo_vrp.io"}
 __all__ = ["HaloError", "Instance", "Solution", "generate", "read", "solve"]
-__version__ = "0.2.0"  # the one place the version is written (pyproject reads it)
+__version__ = version("halo-vrp")  # written once, in pyproject.toml
 
 
 def __getattr__(name: str):

@@ -289,10 +289,8 @@ def _checked(fn: Callable, name: str, arguments: list) -> Callable:
 def _key() -> str:
     """This installation's build: the package's, numba's, numpy's (the extension is built
     against its C API) and Python's versions, the CPU, the source."""
-    import halo_vrp
-
     h = hashlib.sha256()
-    versions = (halo_vrp.__version__, version("numba"), np.__version__, sys.version)
+    versions = (version("halo-vrp"), version("numba"), np.__version__, sys.version)
     for part in (*versions, platform.machine(), _cpu()):
         h.update(part.encode() + b"\0")
     package = Path(__file__).parent
