@@ -6,7 +6,7 @@ Run ``python benchmarks/decode.py [--count N] [--quick]``; it writes
 the sweep in the same process, one after the other per instance, on one thread; a row's
 ``x sweep`` is the mean of its makespan over the sweep's, its ``time`` the median of its wall
 time over the sweep's on the same instance. Weights: ``default`` ships; ``zeroed`` is it with
-its learned compatibility zeroed (``halo_vrp.model.zeroed``: the angular prior alone);
+its learned compatibility zeroed (``halo_vrp.allocator.model.zeroed``: the angular prior alone);
 ``prior`` is the default architecture at its initialisation (seed 0); both run in torch, the
 shipped network in its ONNX export, so their times are longer. ``+ polish`` rows polish the
 start for ``POLISH_STEPS`` steps, as ``anytime`` polishes its start, beside the sweep's first
@@ -27,9 +27,9 @@ import torch
 from tqdm import tqdm
 
 from halo_vrp import generate, solve
+from halo_vrp.allocator.model import HaloNet, ModelConfig, load_network, save_model, zeroed
 from halo_vrp.baselines import polish, solve_sweep
 from halo_vrp.bench.provenance import header
-from halo_vrp.model import HaloNet, ModelConfig, halo_model, save_model, zeroed
 from halo_vrp.solve import warm_up
 
 SETTINGS = (  # (tasks, robots, depot)
@@ -81,7 +81,7 @@ def main() -> None:
     torch.manual_seed(0)
     folder = Path(tempfile.mkdtemp())
     prior = save_model(HaloNet(ModelConfig.named("default")), folder / "prior.pt")
-    zero = save_model(zeroed(halo_model("default")), folder / "zeroed.pt")
+    zero = save_model(zeroed(load_network("default")), folder / "zeroed.pt")
     weights = {"default": "default", "prior": str(prior), "zeroed": str(zero)}
     weights["sweep-1pass"] = "sweep-1pass"
     records = []

@@ -30,15 +30,15 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from halo_vrp.allocator.model import load_network, save_model, zeroed
 from halo_vrp.bench.provenance import header
-from halo_vrp.model import halo_model, save_model, zeroed
 
 ROWS = ("halo", "halo, zeroed", "roster", "polish-rh", "oracle")
 
 
 def zeroed_weights(path: Path) -> Path:
     """The shipped default network with its learned compatibility zeroed, saved to ``path``."""
-    return save_model(zeroed(halo_model("default")), path)
+    return save_model(zeroed(load_network("default")), path)
 
 
 def _run(job: tuple) -> dict:

@@ -3,9 +3,9 @@ import math
 import pytest
 import torch
 
+from halo_vrp.allocator.graph import build_graph
+from halo_vrp.allocator.model import HaloNet, ModelConfig
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
-from halo_vrp.model import HaloNet, ModelConfig
 
 
 def _net(name: str) -> HaloNet:
@@ -19,7 +19,7 @@ def _batch(seed=0, b=2, m=4, n=25):
 
 
 def test_prior_alone_is_nearest_anchor():
-    from halo_vrp.anchors import angle, robot_anchors
+    from halo_vrp.allocator.anchors import angle, robot_anchors
 
     _, tasks = _batch(6, b=2, m=6, n=60)
     depot = torch.full((2, 6, 2), 0.5)
@@ -37,7 +37,7 @@ def test_prior_alone_is_nearest_anchor():
 
 
 def test_anchor_shift_turns_anchors():
-    from halo_vrp.anchors import robot_anchors
+    from halo_vrp.allocator.anchors import robot_anchors
 
     _, tasks = _batch(7, b=2, m=4, n=40)
     depot = torch.full((2, 4, 2), 0.5)
@@ -52,7 +52,7 @@ def test_anchor_shift_turns_anchors():
 
 
 def test_cost_anchors_equal_mass_anchors_when_every_task_costs_the_same():
-    from halo_vrp.anchors import robot_anchors
+    from halo_vrp.allocator.anchors import robot_anchors
 
     # 36 tasks evenly on a circle around the depot: equal spacing and radius, so equal weights
     angle = 2 * math.pi * (torch.arange(36) + 0.25) / 36
@@ -63,7 +63,7 @@ def test_cost_anchors_equal_mass_anchors_when_every_task_costs_the_same():
 
 
 def test_cost_anchors_give_far_tasks_more_robots():
-    from halo_vrp.anchors import robot_anchors
+    from halo_vrp.allocator.anchors import robot_anchors
 
     # half the tasks near the depot (left), half far from it (right): a robot's sector on the
     # far side should hold fewer tasks, so more anchors point there than with equal counts

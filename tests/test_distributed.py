@@ -7,9 +7,9 @@ import pytest
 import torch
 import torch.multiprocessing as tmp
 
+from halo_vrp.allocator.model import load_network
 from halo_vrp.cli import main
 from halo_vrp.errors import HaloError
-from halo_vrp.model import load_model
 from halo_vrp.train import TrainConfig, train
 from halo_vrp.train.distributed import World, current_world, unwrap, wrap
 
@@ -22,7 +22,7 @@ def _rows(path):
 
 
 def _same_weights(a, b) -> bool:
-    sa, sb = load_model(a).state_dict(), load_model(b).state_dict()
+    sa, sb = load_network(a).state_dict(), load_network(b).state_dict()
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 

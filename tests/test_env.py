@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
+from halo_vrp.allocator.graph import build_graph
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
 from halo_vrp.online import OwnRoute, SimConfig, World
 from halo_vrp.online.env import HaloParallelEnv
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from halo_vrp import generate, solve
-from halo_vrp.decode import turn_shifts
-from halo_vrp.exported import exported_network, sha256
-from halo_vrp.model import SHIPPED, halo_model
-from halo_vrp.policy import allocate, torch_scores
+from halo_vrp.allocator.decode import turn_shifts
+from halo_vrp.allocator.exported import exported_network, sha256
+from halo_vrp.allocator.model import SHIPPED, load_network
+from halo_vrp.allocator.policy import allocate, torch_scores
 from halo_vrp.solve import _exported
 
 
@@ -18,15 +18,15 @@ def test_each_shipped_network_has_a_current_export(name):
 
     net = exported_network(name)
     assert net is not None
-    source = resources.files("halo_vrp") / "weights" / f"{name}.pt"
-    # a retrained .pt without a new export fails here: python -m halo_vrp.exported
+    source = resources.files("halo_vrp.allocator") / "weights" / f"{name}.pt"
+    # a retrained .pt without a new export fails here: python -m halo_vrp.allocator.exported
     assert net.source_sha256 == sha256(source)
-    assert net.symmetry == halo_model(name).config.symmetry
+    assert net.symmetry == load_network(name).config.symmetry
 
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_export_scores_match_the_torch_network(name):
-    net, torch_net = exported_network(name), torch_scores(halo_model(name))
+    net, torch_net = exported_network(name), torch_scores(load_network(name))
     rng = np.random.default_rng(3)
     for m, n, turns in ((1, net.min_tasks, 1), (2, net.min_tasks, 4), (5, 100, 4), (23, 250, 1)):
         starts, ends, tasks = (rng.random((1, k, 2)).astype(np.float32) * 9 for k in (m, m, n))
@@ -46,7 +46,7 @@ def test_solve_decodes_with_the_export_and_small_instances_in_torch():
         sol = solve(inst, "halo")
         sol.validate()
         # the same decode with the torch network: the same allocation here
-        ref = allocate(halo_model("default"), inst)
+        ref = allocate(load_network("default"), inst)
         assert sol.makespan() == pytest.approx(ref.makespan(), rel=1e-12)
         assert sol.method == ref.method == "halo-turns4"
 
@@ -61,9 +61,9 @@ def test_a_halo_solve_does_not_import_torch():
 
 
 def test_a_checkpoint_runs_in_torch(tmp_path):
-    from halo_vrp.model import save_model
+    from halo_vrp.allocator.model import save_model
 
-    path = save_model(halo_model("default"), tmp_path / "mine.pt")
+    path = save_model(load_network("default"), tmp_path / "mine.pt")
     assert exported_network(str(path)) is None
     sol = solve(generate(30, 3, seed=0), "halo", model=str(path))
     assert sol.makespan() == pytest.approx(solve(generate(30, 3, seed=0), "halo").makespan())

@@ -1,8 +1,8 @@
 import pytest
 import torch
 
+from halo_vrp.allocator.graph import build_graph
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
 
 # Two robots on the x axis, three tasks; hand-checked distances:
 # robot 0 (0,0) -> tasks 1, 2, 4; robot 1 (3,0) -> tasks 2, 1, 5; robots 3 apart.

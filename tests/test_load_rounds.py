@@ -3,7 +3,7 @@ import pytest
 
 
 def test_hull_area_and_perimeter():
-    from halo_vrp.load_rounds import hull_area_perimeter
+    from halo_vrp.allocator.load_rounds import hull_area_perimeter
 
     # the unit square's corners, a point inside, one on an edge, a corner twice; equal x values
     xs = np.array([0.0, 1, 1, 0, 0.5, 1, 0])
@@ -17,7 +17,7 @@ def test_hull_area_and_perimeter():
 
 
 def test_hull_load_by_hand():
-    from halo_vrp.load_rounds import HULL_BHH, hull_load
+    from halo_vrp.allocator.load_rounds import HULL_BHH, hull_load
 
     tasks = np.array([[1.0, 0], [1, 1], [0, 1], [3, 0], [9, 9]])
     robots = np.array([[0.0, 0], [2, 0]])

@@ -1,16 +1,15 @@
 import pytest
 import torch
 
-from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
-from halo_vrp.model import (
+from halo_vrp.allocator.graph import build_graph
+from halo_vrp.allocator.model import (
     HaloNet,
     ModelConfig,
-    load_default_model,
-    load_model,
+    load_network,
     save_model,
     training_record,
 )
+from halo_vrp.errors import HaloError
 
 NAMES = ["paper", "default"]
 
@@ -85,7 +84,7 @@ def test_any_fleet_and_task_count():
 def test_checkpoint_roundtrip_and_mismatch(tmp_path):
     net = _net("default")
     path = save_model(net, tmp_path / "m.pt")
-    again = load_model(path)
+    again = load_network(path)
     robots, tasks = _batch()
     g = build_graph(robots, robots, tasks)
     assert torch.equal(net(g), again(g))
@@ -94,19 +93,19 @@ def test_checkpoint_roundtrip_and_mismatch(tmp_path):
     data["config"]["hidden"] = 32
     torch.save(data, tmp_path / "bad_config.pt")
     with pytest.raises(HaloError, match="does not match"):
-        load_model(tmp_path / "bad_config.pt")
+        load_network(tmp_path / "bad_config.pt")
     data = torch.load(path, weights_only=True)
     data["version"] = 99
     torch.save(data, tmp_path / "bad_version.pt")
     with pytest.raises(HaloError, match="version"):
-        load_model(tmp_path / "bad_version.pt")
+        load_network(tmp_path / "bad_version.pt")
     data = torch.load(path, weights_only=True)
     data["state_dict"].pop("w_q.weight")
     torch.save(data, tmp_path / "missing.pt")
     with pytest.raises(HaloError):
-        load_model(tmp_path / "missing.pt")
+        load_network(tmp_path / "missing.pt")
     with pytest.raises(HaloError):
-        load_model(tmp_path / "nothing.pt")
+        load_network(tmp_path / "nothing.pt")
 
 
 def test_config_validation():
@@ -119,7 +118,7 @@ def test_config_validation():
 
 
 def test_shipped_weights_load():
-    net = load_default_model()
+    net = load_network("default")
     assert net.config == ModelConfig.named("default")
     robots, tasks = _batch()
     assert torch.isfinite(net(build_graph(robots, robots, tasks))).all()
@@ -138,6 +137,16 @@ def test_shipped_weights_record_the_recipe_that_makes_them(name):
 
     from halo_vrp.train import TrainConfig
 
-    with resources.as_file(resources.files("halo_vrp") / "weights" / f"{name}.pt") as path:
+    with resources.as_file(
+        resources.files("halo_vrp.allocator") / "weights" / f"{name}.pt"
+    ) as path:
         assert training_record(path) == asdict(TrainConfig.named(name))
-    assert load_default_model(name).config == ModelConfig.named(name)
+    assert load_network(name).config == ModelConfig.named(name)
+
+
+def test_a_network_loads_once_per_file_version(tmp_path):
+    path = save_model(_net("paper"), tmp_path / "m.pt")
+    first = load_network(path)
+    assert load_network(path) is first  # shared: a solve's clock never pays for loading
+    save_model(_net("default"), path)  # the file rewritten: its new network
+    assert load_network(path).config == ModelConfig.named("default")

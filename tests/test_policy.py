@@ -3,12 +3,18 @@ import pytest
 import torch
 
 from halo_vrp import generate
-from halo_vrp.decode import LOAD_DECAY, LOAD_PRICE, load_gains, sample_allocations, turn_shifts
+from halo_vrp.allocator.decode import (
+    LOAD_DECAY,
+    LOAD_PRICE,
+    load_gains,
+    sample_allocations,
+    turn_shifts,
+)
+from halo_vrp.allocator.graph import build_graph
+from halo_vrp.allocator.load_rounds import hull_load
+from halo_vrp.allocator.model import HaloNet, ModelConfig, masked_log_softmax
+from halo_vrp.allocator.policy import allocate, greedy_lengths, load_feedback, log_probs
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
-from halo_vrp.load_rounds import hull_load
-from halo_vrp.model import HaloNet, ModelConfig, masked_log_softmax
-from halo_vrp.policy import allocate, greedy_lengths, load_feedback, log_probs
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.routing.numba_router import NumbaRouter
 

@@ -1,8 +1,9 @@
 import numpy as np
 import torch
 
-from halo_vrp.policy import log_probs
-from halo_vrp.traced import TRACED_MIN_TASKS, shipped_model, traced_log_probs
+from halo_vrp.allocator.model import load_network
+from halo_vrp.allocator.policy import log_probs
+from halo_vrp.allocator.traced import TRACED_MIN_TASKS, traced_log_probs
 
 
 def _tensors(*arrays):
@@ -10,7 +11,7 @@ def _tensors(*arrays):
 
 
 def test_traced_log_probs_match_the_eager_network():
-    model = shipped_model("online")
+    model = load_network("online")
     assert traced_log_probs("online", TRACED_MIN_TASKS - 1) is None
     rng = np.random.default_rng(5)
     for m, n in ((2, TRACED_MIN_TASKS), (3, 5), (4, 9), (9, 40), (4, 333)):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
+from halo_vrp.allocator.model import load_network
 from halo_vrp.errors import HaloError
-from halo_vrp.model import load_model
 from halo_vrp.train import Curriculum, TrainConfig, advantages, reinforce_loss, sample_batch, train
 
 IGNORE = {"wall_s", "instances_per_s"}
@@ -50,7 +50,7 @@ def test_quick_run_and_exact_resume(tmp_path):
     killed = tmp_path / "killed"
     train(cfg, killed, stop_after=10)
     resumed = train(cfg, killed, resume=True)
-    a, b = load_model(full), load_model(resumed)
+    a, b = load_network(full), load_network(resumed)
     for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
         assert ka == kb and torch.equal(va, vb)
     rows = _rows(tmp_path / "full" / "log.csv")
@@ -192,7 +192,7 @@ def test_quick_run_with_curriculum_options_resumes_exactly(tmp_path):
     full = train(cfg, tmp_path / "full")
     train(cfg, tmp_path / "killed", stop_after=5)
     resumed = train(cfg, tmp_path / "killed", resume=True)
-    a, b = load_model(full), load_model(resumed)
+    a, b = load_network(full), load_network(resumed)
     for va, vb in zip(a.state_dict().values(), b.state_dict().values(), strict=True):
         assert torch.equal(va, vb)
     assert _rows(tmp_path / "full" / "log.csv") == _rows(tmp_path / "killed" / "log.csv")

@@ -1,9 +1,9 @@
 """halo-vrp: min-max multi-robot routing, offline and online, with the HALO allocator.
 
-``read`` loads on first use (the readers take a while to import; ``solve`` cannot wait: it is
-also the name of its module), and the learned parts (``halo_vrp.model``, ``halo_vrp.policy``,
-``halo_vrp.train``) import torch and are left out of this namespace, so that the classical
-path starts quickly.
+``read`` loads on first use (the readers take a while to import; ``solve`` cannot wait: it is also
+the name of its module), and the learned parts (``halo_vrp.allocator.model``,
+``halo_vrp.allocator.policy``, ``halo_vrp.train``) import torch and are left out of this namespace,
+so that the classical path starts quickly.
 """
 
 from importlib import import_module

@@ -39,7 +39,7 @@ class SolveOptions:
         Seeds every random choice; same seed, same solution.
     turns
         HALO: anchor turns decoded, the best routed allocation kept; ``None``: the decoder's
-        default (``halo_vrp.decode.default_turns``: 4, or 1 above 20 robots), 1: greedy
+        default (``halo_vrp.allocator.decode.default_turns``: 4, or 1 above 20 robots), 1: greedy
         (one argmax routed once).
     samples
         HALO: allocations sampled from each turn's ``P`` besides its argmax (0: none).
@@ -47,7 +47,7 @@ class SolveOptions:
         HALO weights: a shipped name (``default``, ``paper``, ``online``) or a checkpoint path.
     load_rounds
         HALO: rounds of load feedback before decoding; ``None``: the decoder's default
-        (``halo_vrp.decode.LOAD_ROUNDS``), 0: none.
+        (``halo_vrp.allocator.decode.LOAD_ROUNDS``), 0: none.
     threads
         numba and torch threads of the solve; ``None``: one below
         ``halo_vrp.threads.SERIAL_BELOW_TASKS`` tasks, else every core
@@ -99,14 +99,14 @@ def _lkh(instance: Instance, opts: SolveOptions) -> Solution:
 def _exported(num_tasks: int, model: str):
     """The ONNX export that runs ``model`` on ``num_tasks`` tasks without torch, or ``None``
     (a checkpoint, or fewer tasks than the export holds)."""
-    from halo_vrp.exported import exported_network
+    from halo_vrp.allocator.exported import exported_network
 
     net = exported_network(model)
     return net if net is not None and num_tasks >= net.min_tasks else None
 
 
 def _halo(instance: Instance, opts: SolveOptions) -> Solution:
-    from halo_vrp.decode import LOAD_ROUNDS, decode
+    from halo_vrp.allocator.decode import LOAD_ROUNDS, decode
 
     rounds = LOAD_ROUNDS if opts.load_rounds is None else opts.load_rounds
     kw = dict(turns=opts.turns, samples=opts.samples, seed=opts.seed, load_rounds=rounds)
@@ -114,10 +114,10 @@ def _halo(instance: Instance, opts: SolveOptions) -> Solution:
     if net is not None:
         return decode(instance, net.scores, anchored=net.symmetry != "none", **kw)
     # a checkpoint, or fewer tasks than the export holds: the torch network
-    from halo_vrp.model import halo_model
-    from halo_vrp.policy import allocate
+    from halo_vrp.allocator.model import load_network
+    from halo_vrp.allocator.policy import allocate
 
-    return allocate(halo_model(opts.model), instance, **kw)
+    return allocate(load_network(opts.model), instance, **kw)
 
 
 # Below this much time left after the start a polish would spend it on its set-up (costs and
@@ -173,8 +173,8 @@ def _start(instance: Instance, opts: SolveOptions, budget_s: float | None) -> So
     100 tasks and 5 robots, the 4-turn decode ran 2.3 times over it beside another worker.
     Decoding fewer turns to fit was no better than the sweep's first pass polished.
     """
+    from halo_vrp.allocator.decode import default_turns
     from halo_vrp.baselines import solve_sweep
-    from halo_vrp.decode import default_turns
     from halo_vrp.routing.numba_router import NumbaRouter
 
     n = instance.num_tasks

@@ -62,7 +62,7 @@ class HaloParallelEnv(ParallelEnv):
     - ``robot_robot`` ``(R, R)``: the two robots are closer than ``comm_radius``.
     - ``task_task`` ``(T, T)``: column task is one of the ``k`` nearest of row task.
 
-    ``task_task`` is the task graph ``halo_vrp.graph.build_graph`` (the graph the learned
+    ``task_task`` is the task graph ``halo_vrp.allocator.graph.build_graph`` (the graph the learned
     allocator reads) builds from these coordinates; the other two masks are the radio and sight
     relations at the mission's radii (that graph, with every robot seeing every task, has them
     all true).
@@ -258,7 +258,7 @@ def _adjacency(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The radio, sight and task-graph masks of one unpadded observation, in numpy.
 
-    The task graph is ``halo_vrp.graph.build_graph``'s; ``build_graph`` itself costs
+    The task graph is ``halo_vrp.allocator.graph.build_graph``'s; ``build_graph`` itself costs
     milliseconds a call in torch on graphs this small, which an environment stepping every robot
     every ``dt`` cannot afford, and the test suite checks the two agree.
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
+from halo_vrp.allocator.model import ModelConfig
 from halo_vrp.errors import HaloError
-from halo_vrp.model import ModelConfig
 from halo_vrp.train.curriculum import Curriculum, check_fleet_sizes
 from halo_vrp.train.reinforce import BASELINES
 
@@ -22,7 +22,7 @@ class TrainConfig:
     Parameters
     ----------
     model
-        Named architecture (``halo_vrp.model.ModelConfig.named``).
+        Named architecture (``halo_vrp.allocator.model.ModelConfig.named``).
     seed
         Seeds the initial weights, the instances and the samples.
     steps
@@ -142,7 +142,7 @@ class TrainConfig:
         )
 
 
-# The recipes of the shipped weights (halo_vrp/weights/NAME.pt is OUT/best.pt of
+# The recipes of the shipped weights (halo_vrp/allocator/weights/NAME.pt is OUT/best.pt of
 # ``halo train --config NAME --output-dir OUT``).
 RECIPES = {
     # 28,000 steps of 16 instances x 8 samples, fleets of 5 and 10, half the single depots

@@ -29,16 +29,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from halo_vrp.errors import HaloError
-from halo_vrp.model import (
+from halo_vrp.allocator.model import (
     FORMAT,
     FORMAT_VERSION,
     HaloNet,
-    load_model,
+    load_network,
     model_from_checkpoint,
     save_model,
 )
-from halo_vrp.policy import greedy_lengths, log_probs, sample_assignments
+from halo_vrp.allocator.policy import greedy_lengths, log_probs, sample_assignments
+from halo_vrp.errors import HaloError
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.train.config import RECIPES, TrainConfig
 from halo_vrp.train.curriculum import sample_batch
@@ -370,7 +370,7 @@ def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, world: World) 
         path = Path(cfg.init)
 
     def _read() -> dict:
-        start = load_model(path)
+        start = load_network(path)
         if start.config != cfg.model_config:
             raise HaloError(f"{path} is not a {cfg.model!r} network: cannot start from it")
         return start.state_dict()

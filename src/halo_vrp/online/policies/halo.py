@@ -194,7 +194,9 @@ class HaloOnline(Policy):
         """Load and trace the weights and compile the router and the polish before any replan
         is timed."""
         if self.prior is None:
-            from halo_vrp import traced  # torch: only a policy that runs the network needs it
+            from halo_vrp.allocator import (
+                traced,  # torch: only a policy that runs the network needs it
+            )
 
             traced.warm_up(self.weights)
         view = RobotView(

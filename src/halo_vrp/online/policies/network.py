@@ -2,8 +2,8 @@
 
 Online the network splits the tasks of a small group of robots at almost every replan, so the
 per-call cost matters: the graph builder and the network run as one trace
-(``halo_vrp.traced.traced_log_probs``) of what ``halo_vrp.policy.log_probs`` runs
-without load rounds.
+(``halo_vrp.allocator.traced.traced_log_probs``) of what ``halo_vrp.allocator.policy.log_probs``
+runs without load rounds.
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from halo_vrp.traced import shipped_model, traced_log_probs
+from halo_vrp.allocator.model import load_network
+from halo_vrp.allocator.traced import traced_log_probs
 
 
 def group_split(
@@ -36,9 +37,9 @@ def group_split(
     numpy.ndarray
         Shape ``(k,)``, int64: each task's robot, an index into the group.
     """
-    from halo_vrp.policy import log_probs
+    from halo_vrp.allocator.policy import log_probs
 
-    model = shipped_model(weights)
+    model = load_network(weights)
     traced = traced_log_probs(weights, len(tasks))
     with torch.inference_mode():
         if traced is None:

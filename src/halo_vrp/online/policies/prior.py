@@ -114,11 +114,11 @@ def _prior(
     grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), axis=-1).reshape(-1, 2)
     instance = Instance(grid, depots, m)
     if method != "sweep" and m * len(grid) <= NETWORK_MAX_PAIRS:
-        from halo_vrp.model import halo_model
-        from halo_vrp.policy import allocate
+        from halo_vrp.allocator.model import load_network
+        from halo_vrp.allocator.policy import allocate
 
         weights = "default" if method == "halo" else method
-        solution = allocate(halo_model(weights), instance, turns=1, load_rounds=0)
+        solution = allocate(load_network(weights), instance, turns=1, load_rounds=0)
     else:
         solution = METHODS["sweep"](instance, SolveOptions())
     if iterations > 0:

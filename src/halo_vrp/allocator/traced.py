@@ -4,7 +4,7 @@ At batch 1 the graph builder and the network are about 650 small ops, and in eag
 dispatch is most of their cost. Traced as one graph by ``torch.jit.trace`` and frozen, they run
 about twice as fast (a group split of 3 robots and 40 tasks online: 1.41 ms against 1.74 ms
 with only the network traced). The offline decode runs the ONNX export instead
-(``halo_vrp.exported``), which needs no torch.
+(``halo_vrp.allocator.exported``), which needs no torch.
 
 The trace records sizes as traced values, so it holds for any batch, robot and task count
 except where Python branches on the task count: the graph's ``kk`` edges per task
@@ -22,35 +22,27 @@ from functools import cache
 import numpy as np
 import torch
 
+from halo_vrp.allocator.model import load_network
+
 TRACED_MIN_TASKS = 3  # below, the network's spacing estimate branches: the eager path runs
-
-
-@cache
-def shipped_model(name: str):
-    """The network ``name`` (shipped weights by name, or a checkpoint path) in eval mode."""
-    from halo_vrp.model import halo_model
-
-    model = halo_model(name)
-    model.eval()
-    return model
 
 
 def _neighbours(name: str, n: int) -> int:
     """The task-task edges per task of an ``n``-task graph (a Python branch of the builder)."""
-    return min(shipped_model(name).config.knn, n - 1)
+    return min(load_network(name).config.knn, n - 1)
 
 
 def traced_log_probs(name: str, n: int):
     """``(starts, ends, tasks) -> log P`` for graphs of ``n`` tasks, or ``None`` (too few tasks,
     or untraceable): float32 tensors ``(B, M, 2)``, ``(B, M, 2)``, ``(B, n, 2)`` to
-    ``(B, n, M)``, what ``halo_vrp.policy.log_probs`` gives without load rounds."""
+    ``(B, n, M)``, what ``halo_vrp.allocator.policy.log_probs`` gives without load rounds."""
     return _traced(name, _neighbours(name, n)) if n >= TRACED_MIN_TASKS else None
 
 
 def warm_up(name: str) -> None:
     """Build the traces of ``name`` for every edge count of the online group splits before a
     clock starts."""
-    for n in range(TRACED_MIN_TASKS, shipped_model(name).config.knn + 2):
+    for n in range(TRACED_MIN_TASKS, load_network(name).config.knn + 2):
         traced_log_probs(name, n)
 
 
@@ -65,9 +57,9 @@ def _inputs(b: int, m: int, n: int, seed: int) -> tuple[torch.Tensor, ...]:
 def _traced(name: str, kk: int):
     """The trace of ``build_graph`` then the network's log P, checked against the eager path,
     or ``None``."""
-    from halo_vrp.graph import build_graph
+    from halo_vrp.allocator.graph import build_graph
 
-    model = shipped_model(name)
+    model = load_network(name)
     knn = model.config.knn
 
     class _Network(torch.nn.Module):

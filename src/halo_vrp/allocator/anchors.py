@@ -12,7 +12,7 @@ import math
 
 import torch
 
-from halo_vrp.graph import GraphBatch
+from halo_vrp.allocator.graph import GraphBatch
 
 
 def angle(v: torch.Tensor) -> torch.Tensor:

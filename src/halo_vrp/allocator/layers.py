@@ -1,6 +1,6 @@
 """Dense graph layers of the HALO network: GIN and (dynamic) graph attention.
 
-The graphs are dense boolean adjacency masks (``halo_vrp.graph``), so every layer is a few
+The graphs are dense boolean adjacency masks (``halo_vrp.allocator.graph``), so every layer is a few
 batched matrix products.
 """
 

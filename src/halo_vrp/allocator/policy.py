@@ -1,9 +1,9 @@
 """The network's side of decoding, in torch: ``log P`` for training and online, and the offline
-decode (``halo_vrp.decode``) of a torch model.
+decode (``halo_vrp.allocator.decode``) of a torch model.
 
-``log_probs`` runs the network with load feedback (``halo_vrp.decode.load_prices``) over
+``log_probs`` runs the network with load feedback (``halo_vrp.allocator.decode.load_prices``) over
 batches of padded graphs with views; ``allocate`` decodes one instance with a ``HaloNet``
-(a checkpoint, or a network under study), the way ``halo_vrp.exported`` decodes with a
+(a checkpoint, or a network under study), the way ``halo_vrp.allocator.exported`` decodes with a
 shipped network's ONNX export.
 """
 
@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from halo_vrp.decode import LOAD_ROUNDS, Scores, decode, default_router, load_prices
+from halo_vrp.allocator.decode import LOAD_ROUNDS, Scores, decode, default_router, load_prices
+from halo_vrp.allocator.graph import build_graph
+from halo_vrp.allocator.model import HaloNet, masked_log_softmax
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import build_graph
 from halo_vrp.instance import Instance
-from halo_vrp.model import HaloNet, masked_log_softmax
 from halo_vrp.routing.base import Router, route_allocation
 from halo_vrp.solution import Solution
 
@@ -31,7 +31,7 @@ def load_feedback(
     rounds: int = LOAD_ROUNDS,
 ) -> torch.Tensor:
     """Scores ``u`` (B, N, M) less the prices of ``rounds`` load-feedback rounds, the best
-    round's (``halo_vrp.decode.load_prices``, whose arguments these are, as tensors)."""
+    round's (``halo_vrp.allocator.decode.load_prices``, whose arguments these are, as tensors)."""
     prices = load_prices(
         u.detach().numpy(),
         *(torch.as_tensor(t).detach().double().numpy() for t in (task_xy, robot_xy, depot_xy)),
@@ -54,8 +54,8 @@ def log_probs(
 ) -> torch.Tensor:
     """``log P`` (B, N, M) of a batch of instances, every robot seeing every task.
 
-    ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units; ``anchor_shift``
-    (B,) turns the anchors (``halo_vrp.anchors.robot_anchors``); ``load_rounds``: rounds of
+    ``tasks`` (B, N, 2), ``starts`` / ``ends`` (B, M, 2) in instance units; ``anchor_shift`` (B,)
+    turns the anchors (``halo_vrp.allocator.anchors.robot_anchors``); ``load_rounds``: rounds of
     load feedback (0: the network alone); ``forward``: a callable ``GraphBatch -> log P`` run
     instead of ``model`` (e.g. a traced copy of it), for ``load_rounds = 0`` only.
     """
@@ -101,7 +101,8 @@ def greedy_lengths(model: HaloNet, tasks, starts, ends, router: Router | None = 
 
 
 def torch_scores(model: HaloNet) -> Scores:
-    """``model``'s scores as ``halo_vrp.decode`` takes them: numpy in, ``u`` (T, N, M) out."""
+    """``model``'s scores as ``halo_vrp.allocator.decode`` takes them: numpy in, ``u`` (T, N, M)
+    out."""
 
     @torch.inference_mode()
     def scores(starts, ends, tasks, shift) -> np.ndarray:
@@ -121,9 +122,9 @@ def allocate(
     router: Router | None = None,
     load_rounds: int = LOAD_ROUNDS,
 ) -> Solution:
-    """Allocate and route one instance with ``model`` (e.g. ``halo_vrp.model.halo_model``): the
-    best of its allocations under ``turns`` turns of its anchors (``halo_vrp.decode.decode``,
-    whose parameters these are)."""
+    """Allocate and route one instance with ``model`` (e.g. ``load_network``'s): the best of its
+    allocations under ``turns`` turns of its anchors (``halo_vrp.allocator.decode.decode``, whose
+    parameters these are)."""
     return decode(
         instance,
         torch_scores(model),

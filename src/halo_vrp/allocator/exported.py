@@ -1,17 +1,17 @@
 """The shipped networks as ONNX graphs run by ONNX Runtime: the offline decode without torch.
 
-Importing torch takes about 1.7 s on a quiet 2-core machine, some fifty times a 100-task
-decode; ONNX Runtime imports in 0.05 s and opens a shipped network in 0.08 s, so a command-line
-``halo solve`` runs its network here. ``export`` writes ``weights/<name>.onnx`` from
-``weights/<name>.pt``: the graph builder and the network's scores as one graph (what
-``halo_vrp.traced`` traces), with the source's SHA-256 in its metadata so that a stale export
-fails the tests. Scores agree with torch's to about 1e-4.
+Importing torch takes about 1.7 s on a quiet 2-core machine, some fifty times a 100-task decode;
+ONNX Runtime imports in 0.05 s and opens a shipped network in 0.08 s, so a command-line ``halo
+solve`` runs its network here. ``export`` writes ``weights/<name>.onnx`` from ``weights/<name>.pt``:
+the graph builder and the network's scores as one graph (what ``halo_vrp.allocator.traced`` traces),
+with the source's SHA-256 in its metadata so that a stale export fails the tests. Scores agree with
+torch's to about 1e-4.
 
 The graph holds for any robot count and turn count and for ``min_tasks`` tasks or more; below,
 the graph builder's ``min(knn, n - 1)`` edges per task take another branch, and those small
 instances run the torch network (``halo_vrp.solve``). Writing an export needs torch, ``onnx``
 and ``onnxscript`` (the ``export`` extra, part of ``dev``):
-``python -m halo_vrp.exported [NAME ...]``.
+``python -m halo_vrp.allocator.exported [NAME ...]``.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ class ExportedNetwork:
 
 
 def _weights(name: str, suffix: str) -> Path | None:
-    ref = resources.files("halo_vrp") / "weights" / f"{name}{suffix}"
+    ref = resources.files("halo_vrp.allocator") / "weights" / f"{name}{suffix}"
     path = Path(str(ref))
     return path if path.is_file() else None
 
@@ -96,14 +96,14 @@ def export(name: str, out: Path | None = None) -> Path:
     import torch
     from onnxscript import opset18 as op
 
-    from halo_vrp.graph import build_graph
-    from halo_vrp.model import halo_model
+    from halo_vrp.allocator.graph import build_graph
+    from halo_vrp.allocator.model import load_network
 
     source = _weights(name, ".pt")
     if source is None:
         raise HaloError(f"no shipped weights named {name!r}")
     out = source.with_suffix(".onnx") if out is None else Path(out)
-    model = halo_model(name)
+    model = load_network(name)
     model.eval()
     knn = model.config.knn
     min_tasks = knn + 1  # the builder's knn edges per task (the spacing's 2 fit below it)
@@ -165,7 +165,7 @@ def export(name: str, out: Path | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from halo_vrp.model import SHIPPED
+    from halo_vrp.allocator.model import SHIPPED
 
     for name in (argv if argv is not None else sys.argv[1:]) or SHIPPED:
         print(f"wrote {export(name)}")

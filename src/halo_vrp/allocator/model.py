@@ -1,6 +1,6 @@
 """The HALO allocator network: a multi-channel heterogeneous GNN and one softmax over robots.
 
-Shapes use ``B`` graphs, ``M`` robots and ``N`` tasks (padded, see ``halo_vrp.graph``),
+Shapes use ``B`` graphs, ``M`` robots and ``N`` tasks (padded, see ``halo_vrp.allocator.graph``),
 hidden size ``d`` and ``H`` attention heads.
 
 Forward pass (the seed paper's Methods section)::
@@ -17,16 +17,15 @@ Forward pass (the seed paper's Methods section)::
     u_ij = C tanh( (W_q h_r_i) . (W_k h_t_j) / sqrt(d) [+ pair_ij] ) [- prior_ij]
     log P_ji = log_softmax_{i in view(j)} u_ij    (B, N, M), -inf outside the view
 
-Named configurations (``ModelConfig.named``): ``paper`` is the network as published;
-``default`` changes it where measurements (docs: design decisions) showed it falls short. With one
-depot the paper's robots are identical inputs and its policy is exactly uniform; the default
-gives each robot an anchor angle (``halo_vrp.anchors``, the symmetry breaker), per-instance
-relative features, dynamic multi-head attention, an attention robot-robot channel, two layers,
-a pairwise geometric compatibility term, and a learnable angular prior that starts the policy
-at "each task to the robot of the nearest anchor" (a sweep of equal estimated cost), with the
-learned scores bounded by ``C = 3`` so that training refines the sector borders rather than
-drifting away from them. Decoding (anchor turns, greedy, samples, load-feedback rounds) is
-``halo_vrp.policy``'s.
+Named configurations (``ModelConfig.named``): ``paper`` is the network as published; ``default``
+changes it where measurements (docs: design decisions) showed it falls short. With one depot the
+paper's robots are identical inputs and its policy is exactly uniform; the default gives each robot
+an anchor angle (``halo_vrp.allocator.anchors``, the symmetry breaker), per-instance relative
+features, dynamic multi-head attention, an attention robot-robot channel, two layers, a pairwise
+geometric compatibility term, and a learnable angular prior that starts the policy at "each task to
+the robot of the nearest anchor" (a sweep of equal estimated cost), with the learned scores bounded
+by ``C = 3`` so that training refines the sector borders rather than drifting away from them.
+Decoding (anchor turns, greedy, samples, load-feedback rounds) is ``halo_vrp.allocator.policy``'s.
 """
 
 from __future__ import annotations
@@ -40,17 +39,17 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from halo_vrp.anchors import angle, robot_anchors, task_spacing
+from halo_vrp.allocator.anchors import angle, robot_anchors, task_spacing
+from halo_vrp.allocator.graph import GraphBatch
+from halo_vrp.allocator.layers import DenseGAT, DenseGIN
 from halo_vrp.errors import HaloError
-from halo_vrp.graph import GraphBatch
-from halo_vrp.layers import DenseGAT, DenseGIN
 
-FORMAT = "halo_vrp.model"
+FORMAT = "halo_vrp.model"  # the checkpoints' format name, kept from before the allocator's folder
 FORMAT_VERSION = 2  # 2: the load-feedback rounds left the network for the decoder
 ATTENTIONS = ("gat", "gatv2")
 ROBOT_CHANNELS = ("gin", "attention")
 SYMMETRIES = ("none", "index", "mass", "cost")
-SHIPPED = ("default", "paper", "online")  # the weights in halo_vrp/weights/
+SHIPPED = ("default", "paper", "online")  # the weights in halo_vrp/allocator/weights/
 
 
 @dataclass(frozen=True)
@@ -398,11 +397,27 @@ def model_from_checkpoint(data: dict, source: str = "checkpoint") -> HaloNet:
     return model
 
 
-def load_model(path: str | Path) -> HaloNet:
-    """Load a model written by ``save_model`` (or a training checkpoint's weights)."""
-    path = Path(path)
+def load_network(name_or_path: str | Path) -> HaloNet:
+    """The network of shipped weights by name (one of ``SHIPPED``) or of a model file
+    (``save_model``'s, or a training checkpoint's weights), in eval mode.
+
+    Loaded once per process and file version: later calls give the same network (a solve's
+    ``runtime_s`` excludes loading), so a caller that trains it trains a copy
+    (``copy.deepcopy``).
+    """
+    if str(name_or_path) in SHIPPED:
+        path = Path(str(resources.files("halo_vrp.allocator") / "weights" / f"{name_or_path}.pt"))
+    else:
+        path = Path(name_or_path)
     if not path.is_file():
         raise HaloError(f"no model checkpoint at {path}")
+    version = path.stat()
+    return _load(str(path), version.st_mtime_ns, version.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str, mtime_ns: int, size: int) -> HaloNet:
+    """``load_network`` of one file version (its modification time and size key the cache)."""
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for unreadable files
@@ -411,25 +426,7 @@ def load_model(path: str | Path) -> HaloNet:
         ) from None
     if isinstance(data, dict) and "model" in data and "format" not in data:
         data = data["model"]  # a training checkpoint
-    return model_from_checkpoint(data, str(path))
-
-
-def load_default_model(name: str = "default") -> HaloNet:
-    """The shipped weights ``halo_vrp/weights/{name}.pt``: one of ``SHIPPED``."""
-    ref = resources.files("halo_vrp") / "weights" / f"{name}.pt"
-    with resources.as_file(ref) as path:
-        if name not in SHIPPED or not path.is_file():
-            raise HaloError(f"no shipped weights named {name!r}; choose from {', '.join(SHIPPED)}")
-        return load_model(path)
-
-
-@functools.lru_cache(maxsize=4)
-def halo_model(name_or_path: str) -> HaloNet:
-    """Shipped weights by name (``SHIPPED``) or a model file, loaded once per process: a
-    solve's ``runtime_s`` excludes model loading."""
-    if name_or_path in SHIPPED:
-        return load_default_model(name_or_path)
-    return load_model(name_or_path)
+    return model_from_checkpoint(data, path)
 
 
 def zeroed(model: HaloNet) -> HaloNet:

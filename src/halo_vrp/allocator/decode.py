@@ -1,17 +1,17 @@
 """From the network's scores to a ``Solution``: the offline decode, in numpy.
 
-The network (``HaloNet``, or its ONNX export ``halo_vrp.exported``) gives compatibility scores
-``u`` (T, N, M) of one instance under ``T`` turns of its anchors. Decoding turns them into
-allocations and every robot's share is routed by ``route_shares`` (the numba router unless
-another is given):
+The network (``HaloNet``, or its ONNX export ``halo_vrp.allocator.exported``) gives compatibility
+scores ``u`` (T, N, M) of one instance under ``T`` turns of its anchors. Decoding turns them into
+allocations and every robot's share is routed by ``route_shares`` (the numba router unless another
+is given):
 
 - **load feedback** (``load_rounds``, on by default): a one-shot network balances loads only
-  through what message passing tells each robot, and greedy decoding of it left the longest
-  route about 8 % above the mean at 5 robots. Each round takes the hard allocation, estimates
-  every robot's route time (the convex hull of its tasks over its speed, plus their service
-  times: ``halo_vrp.load_rounds``) and prices the robots above the mean (``u_ji -= a_r x_ri``,
-  gains ``a_r = 4 x 0.95^r``); the prices of the round with the shortest estimated longest
-  route are kept. No router call.
+  through what message passing tells each robot, and greedy decoding of it left the longest route
+  about 8 % above the mean at 5 robots. Each round takes the hard allocation, estimates every
+  robot's route time (the convex hull of its tasks over its speed, plus their service times:
+  ``halo_vrp.allocator.load_rounds``) and prices the robots above the mean (``u_ji -= a_r x_ri``,
+  gains ``a_r = 4 x 0.95^r``); the prices of the round with the shortest estimated longest route are
+  kept. No router call.
 - **anchor turns** (``turns``, 4 by default, 1 above 20 robots): the network's scores under
   ``T`` turns of its anchors (``turn_shifts``), one forward pass for all of them, each turn
   with its own load rounds and its greedy allocation (each task to its most probable robot);
@@ -34,9 +34,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from halo_vrp.allocator.load_rounds import hull_rounds
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
-from halo_vrp.load_rounds import hull_rounds
 from halo_vrp.routing.base import Router, route_shares
 from halo_vrp.solution import Solution
 
@@ -154,8 +154,8 @@ def decode(
         The instance; its coordinates go to ``scores`` as float32.
     scores
         The network: ``(starts (1, M, 2), ends (1, M, 2), tasks (1, N, 2), shift (T,)) -> u``
-        (T, N, M) (``halo_vrp.exported.ExportedNetwork.scores`` or
-        ``halo_vrp.policy.torch_scores``).
+        (T, N, M) (``halo_vrp.allocator.exported.ExportedNetwork.scores`` or
+        ``halo_vrp.allocator.policy.torch_scores``).
     turns
         Anchor turns (``turn_shifts``), each decoded greedily after its own load rounds; 1:
         the anchors as trained, one argmax routed once; ``None``: ``default_turns``.
