@@ -26,6 +26,7 @@ from tqdm import tqdm
 from halo_vrp import io, solve
 from halo_vrp.baselines import polish
 from halo_vrp.bench.provenance import header
+from halo_vrp.budget import Budget
 from halo_vrp.cli import default_benchmarks
 from halo_vrp.maps import grid_map, map_instance, warehouse
 from halo_vrp.threads import pools
@@ -36,8 +37,8 @@ POLISH_ITERATIONS = 300
 WAREHOUSE_ROWS = (  # (label, method, options)
     ("sweep", "sweep", {}),
     ("halo", "halo", {}),
-    ("anytime 1 s", "anytime", {"time_limit_s": 1.0}),
-    ("ortools 10 s", "ortools", {"time_limit_s": 10.0}),
+    ("anytime 1 s", "anytime", {"time_limit": 1.0}),
+    ("ortools 10 s", "ortools", {"time_limit": 10.0}),
 )
 
 
@@ -56,11 +57,11 @@ def _mtsplib(data: Path, quick: bool) -> list[str]:
         explicit = io.read(tmp / f"{name}.vrp", m)[0]
         cells = []
         for method in ("sweep", "halo"):
-            values = [solve(inst, method, seed=0).makespan() for inst in (plain, explicit)]
+            values = [solve(inst, method, seed=0).solution.makespan() for inst in (plain, explicit)]
             cells += [f"{v:.4f}" for v in values]
             same, total = same + (values[0] == values[1]), total + 1
         values = [
-            polish(solve(inst, "sweep"), None, seed=0, max_iterations=POLISH_ITERATIONS).makespan()
+            polish(solve(inst, "sweep").solution, Budget.steps(POLISH_ITERATIONS)).makespan()
             for inst in (plain, explicit)
         ]
         cells += [f"{v:.4f}" for v in values]
@@ -78,8 +79,8 @@ def _warehouse(seeds: int) -> list[str]:
         inst, _ = map_instance(base, 200, 10, seed=seed, name=f"warehouse_s{seed}")
         bounds.append(inst.lower_bound())
         for label, method, options in WAREHOUSE_ROWS:
-            sol = solve(inst, method, seed=seed, **options)
-            rows[label].append((sol.makespan(), sol.runtime_s))
+            result = solve(inst, method, seed=seed, **options)
+            rows[label].append((result.solution.makespan(), result.runtime_s))
     lines = [
         "| method | " + " | ".join(f"seed {s}" for s in range(seeds)) + " | mean | x LB | time |",
         "|---|" + "---|" * (seeds + 3),

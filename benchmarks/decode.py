@@ -20,6 +20,7 @@ import csv
 import shlex
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,8 @@ from halo_vrp import generate, solve
 from halo_vrp.allocator.model import HaloNet, ModelConfig, load_network, save_model, zeroed
 from halo_vrp.baselines import polish, solve_sweep
 from halo_vrp.bench.provenance import header
+from halo_vrp.budget import Budget
+from halo_vrp.options import SolveOptions
 from halo_vrp.solve import warm_up
 
 SETTINGS = (  # (tasks, robots, depot)
@@ -59,15 +62,17 @@ ROWS = (
 )
 
 
-def _row(inst, weights: str, turns, rounds, polished: bool):
-    """One row's solution on ``inst``, its ``runtime_s`` the start's and the polish's time."""
+def _row(inst, weights: str, turns, rounds, polished: bool) -> tuple:
+    """One row's solution on ``inst`` and its seconds, the start's and the polish's."""
+    tic = time.perf_counter()
     if weights == "sweep-1pass":
         sol = solve_sweep(inst, rotations=1, passes=1)
     else:
-        sol = solve(inst, "halo", threads=1, model=weights, turns=turns, load_rounds=rounds)
+        options = dict(threads=1, model=weights, turns=turns, load_rounds=rounds)
+        sol = solve(inst, "halo", **options).solution
     if polished:  # by steps: the checkpoints run torch, slower than the shipped export
-        sol = polish(sol, time_limit_s=None, max_iterations=POLISH_STEPS)
-    return sol
+        sol = polish(sol, Budget.steps(POLISH_STEPS))
+    return sol, time.perf_counter() - tic
 
 
 def main() -> None:
@@ -90,20 +95,20 @@ def main() -> None:
         for i in tqdm(range(count), desc=label, unit="inst"):
             inst = generate(n, m, seed=10_000 + i, depot=depot)
             if i == 0:  # every row's kernels and weights loaded before any clock
-                warm_up(inst, "anytime", threads=1)
+                warm_up(inst, "anytime", SolveOptions(threads=1))
                 for _, name, turns, rounds, polished in ROWS:
                     _row(inst, weights[name], turns, rounds, polished)
             base = solve(inst, "sweep", threads=1)
             for row, name, turns, rounds, polished in ROWS:
-                sol = _row(inst, weights[name], turns, rounds, polished)
+                sol, seconds = _row(inst, weights[name], turns, rounds, polished)
                 records.append(
                     {
                         "setting": label,
                         "instance": i,
                         "row": row,
                         "makespan": sol.makespan(),
-                        "runtime_s": sol.runtime_s,
-                        "sweep_makespan": base.makespan(),
+                        "runtime_s": seconds,
+                        "sweep_makespan": base.solution.makespan(),
                         "sweep_runtime_s": base.runtime_s,
                     }
                 )

@@ -43,15 +43,15 @@ def zeroed_weights(path: Path) -> Path:
 
 def _run(job: tuple) -> dict:
     row, (m, n, hidden), seed, zeroed = job
-    from halo_vrp.online import HaloOnline, SimConfig, simulate
-    from halo_vrp.online.policies.oracle import oracle_result
+    from halo_vrp.online import Roster, SimConfig, simulate
+    from halo_vrp.online.oracle import oracle_result
 
     cfg = SimConfig(m, n, hidden=hidden, seed=seed)
     if row == "oracle":
         result = oracle_result(cfg)
     else:
         policy = {"halo": "halo", "roster": "roster", "polish-rh": "polish-rh"}.get(row)
-        result = simulate(cfg, policy or HaloOnline(prior=str(zeroed)))
+        result = simulate(cfg, policy or Roster(prior=str(zeroed)))
     assert result.tasks_completed == cfg.num_tasks, (row, hidden, seed)
     return {
         "row": row,

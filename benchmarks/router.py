@@ -79,7 +79,7 @@ def main() -> None:
         )
 
     batch = _tours(rng, args.ortools_tours, 100)
-    reference = ORToolsRouter(time_limit_s=args.ortools_seconds)
+    reference = ORToolsRouter(time_limit=args.ortools_seconds)
     _, ref = reference.route(*batch)
     _, length = router.route(*batch)
     gap = length / ref - 1

@@ -35,7 +35,8 @@ def routes() -> None:
     inst = generate(100, 10, seed=0, name="n100_m10")
     fig, axes = plt.subplots(1, 2, figsize=(11, 5))
     for ax, method in zip(axes, ("halo", "anytime"), strict=True):
-        plot_solution(solve(inst, method), ax=ax)
+        result = solve(inst, method)
+        plot_solution(result.solution, ax=ax, method=result.method)
         ax.get_legend().remove()
     fig.tight_layout()
     fig.savefig(OUT / "routes.png", dpi=90)
@@ -45,7 +46,8 @@ def routes() -> None:
 def warehouse_routes() -> None:
     inst, on_map = map_instance(grid_map(warehouse()), 200, 10, seed=0, name="warehouse")
     fig, ax = plt.subplots(figsize=(10, 5.5))
-    plot_solution(solve(inst), ax=ax, on_map=on_map)
+    result = solve(inst)
+    plot_solution(result.solution, ax=ax, on_map=on_map, method=result.method)
     fig.tight_layout()
     fig.savefig(OUT / "warehouse.png", dpi=90)
     plt.close(fig)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
 from halo_vrp import HaloError, Instance, Solution, generate
 from halo_vrp.baselines import polish, solve_ortools, solve_sweep
+from halo_vrp.budget import Budget
 from halo_vrp.instance import route_length
 from halo_vrp.solve import default_method, solve
 
@@ -45,7 +48,6 @@ def case(request) -> Instance:
 def test_sweep_is_valid(case):
     solution = solve_sweep(case)
     _check(solution)
-    assert solution.method == "sweep"
 
 
 def test_sweep_with_a_greedy_assignment_is_valid():
@@ -54,15 +56,14 @@ def test_sweep_with_a_greedy_assignment_is_valid():
 
 
 def test_ortools_is_valid(case):
-    _check(solve_ortools(case, time_limit_s=0.2))
+    _check(solve_ortools(case, time_limit=0.2))
 
 
 def test_polish_is_valid_and_never_worse(case):
     start = solve_sweep(case)
-    polished = polish(start, time_limit_s=None, max_iterations=200, seed=1)
+    polished = polish(start, Budget.steps(200), seed=1)
     _check(polished)
     assert polished.makespan() <= start.makespan() + 1e-12
-    assert polished.method == "sweep+polish"
 
 
 def test_polish_improves_a_poor_solution():
@@ -70,7 +71,7 @@ def test_polish_improves_a_poor_solution():
     rng = np.random.default_rng(0)
     owner = rng.integers(0, 4, inst.num_tasks)
     poor = Solution(inst, [rng.permutation(np.flatnonzero(owner == i)) for i in range(4)])
-    polished = polish(poor, time_limit_s=None, max_iterations=100)
+    polished = polish(poor, Budget.steps(100))
     _check(polished)
     assert polished.makespan() < 0.7 * poor.makespan()
 
@@ -78,8 +79,8 @@ def test_polish_improves_a_poor_solution():
 def test_polish_under_a_clock_it_does_not_reach_makes_the_same_moves():
     # a clock that never runs out: the same moves as no clock
     start = solve_sweep(generate(120, 5, seed=3))
-    free = polish(start, time_limit_s=None, max_iterations=40, seed=2)
-    timed = polish(start, time_limit_s=1e6, max_iterations=40, seed=2)
+    free = polish(start, Budget.steps(40), seed=2)
+    timed = polish(start, Budget(time.perf_counter() + 1e6, 40), seed=2)
     assert [r.tolist() for r in free.routes] == [r.tolist() for r in timed.routes]
     assert free.makespan() < start.makespan()
 
@@ -128,23 +129,23 @@ def test_a_descent_split_over_calls_makes_the_same_moves_as_one_call():
 def test_polish_leaves_its_input_alone():
     start = solve_sweep(CASES["centre"])
     before = [r.copy() for r in start.routes]
-    polish(start, time_limit_s=None, max_iterations=50)
+    polish(start, Budget.steps(50))
     assert all(np.array_equal(a, b) for a, b in zip(before, start.routes, strict=True))
 
 
 def test_polish_keeps_an_optimal_single_task_solution():
     inst = generate(1, 3, seed=10)
     start = solve_sweep(inst)
-    assert polish(start, time_limit_s=0.05).makespan() == pytest.approx(inst.lower_bound())
+    assert polish(start, Budget.seconds(0.05)).makespan() == pytest.approx(inst.lower_bound())
 
 
 def test_same_seed_same_answer():
     inst = generate(80, 5, seed=11)
-    start = solve_sweep(inst, seed=3)
-    again = solve_sweep(inst, seed=3)
+    start = solve_sweep(inst)
+    again = solve_sweep(inst)
     assert all(np.array_equal(a, b) for a, b in zip(start.routes, again.routes, strict=True))
-    first = polish(start, time_limit_s=None, max_iterations=300, seed=3)
-    second = polish(start, time_limit_s=None, max_iterations=300, seed=3)
+    first = polish(start, Budget.steps(300), seed=3)
+    second = polish(start, Budget.steps(300), seed=3)
     assert all(np.array_equal(a, b) for a, b in zip(first.routes, second.routes, strict=True))
 
 
@@ -152,7 +153,7 @@ def test_time_limited_polish_stops_with_a_valid_no_worse_solution():
     # only a time budget, no iteration cap: the call must end by itself (how fast is measured
     # by the offline benchmark suites, not here)
     start = solve_sweep(generate(200, 5, seed=12))
-    polished = polish(start, time_limit_s=0.3)
+    polished = polish(start, Budget.seconds(0.3))
     polished.validate()
     assert polished.makespan() <= start.makespan() + 1e-9
 
@@ -162,12 +163,12 @@ def test_tsplib_scale_coordinates(depot):
     # the polish scales costs by a power of two: units that differ by one give the same moves
     # bit for bit; other units only differ by rounding, which can steer the search elsewhere
     unit = generate(60, 4, seed=13, depot=depot)
-    small_sol = polish(solve_sweep(unit), time_limit_s=None, max_iterations=200, seed=2)
+    small_sol = polish(solve_sweep(unit), Budget.steps(200), seed=2)
     for factor, rel in ((1024.0, 1e-12), (1000.0, 0.01)):
         big = Instance(unit.tasks * factor, unit.depots * factor, 4)
-        big_sol = polish(solve_sweep(big), time_limit_s=None, max_iterations=200, seed=2)
+        big_sol = polish(solve_sweep(big), Budget.steps(200), seed=2)
         assert big_sol.makespan() == pytest.approx(factor * small_sol.makespan(), rel=rel)
-    ortools_big = solve_ortools(big, time_limit_s=0.2)
+    ortools_big = solve_ortools(big, time_limit=0.2)
     _check(ortools_big)
     assert ortools_big.makespan() >= big.lower_bound() - 1e-6
 
@@ -177,7 +178,7 @@ def test_empty_instance():
     for solution in (solve_sweep(inst), solve_ortools(inst, 0.1)):
         solution.validate()
         assert solution.makespan() == 0.0
-        assert polish(solution, time_limit_s=0.05).makespan() == 0.0
+        assert polish(solution, Budget.seconds(0.05)).makespan() == 0.0
 
 
 # Depot 0, tasks A, B, C at these symmetric costs; service 1, 0.5, 0.5; robot 0 at speed 1,
@@ -199,10 +200,10 @@ def test_hand_computed_service_times_and_speeds():
     np.testing.assert_allclose(best.route_lengths(), [5.0, 6.0])
     np.testing.assert_allclose(Solution(HAND, [[1, 2], [0]]).route_lengths(), [11.0, 3.0])
     assert HAND.lower_bound() == pytest.approx(4.5)
-    assert solve_ortools(HAND, time_limit_s=0.5).makespan() == pytest.approx(6.0)
+    assert solve_ortools(HAND, time_limit=0.5).makespan() == pytest.approx(6.0)
     worst = Solution(HAND, [[0, 1, 2], []])  # 11 / 1 + 2 = 13
     assert worst.makespan() == pytest.approx(13.0)
-    polished = polish(worst, time_limit_s=None, max_iterations=50)
+    polished = polish(worst, Budget.steps(50))
     assert polished.makespan() == pytest.approx(6.0)
     assert solve_sweep(HAND).makespan() == pytest.approx(polished.route_lengths().max())
 
@@ -211,8 +212,8 @@ def test_polish_on_a_matrix_equals_polish_on_its_coordinates():
     inst = generate(40, 4, seed=11, depot="uniform")
     inst = Instance(np.round(inst.tasks * 100), np.round(inst.depots * 100), 4)
     explicit = Instance(inst.tasks, inst.depots, 4, costs=inst.travel_matrix())
-    a = polish(solve_sweep(inst), time_limit_s=None, max_iterations=300, seed=2)
-    b = polish(solve_sweep(explicit), time_limit_s=None, max_iterations=300, seed=2)
+    a = polish(solve_sweep(inst), Budget.steps(300), seed=2)
+    b = polish(solve_sweep(explicit), Budget.steps(300), seed=2)
     assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
     assert a.makespan() == b.makespan()
 
@@ -221,10 +222,10 @@ def test_asymmetric_costs_go_to_ortools_only():
     costs = np.array([[0, 1, 9], [9, 0, 1], [1, 9, 0]], float)  # one way round is cheap
     inst = Instance(np.zeros((2, 2)), np.zeros((1, 2)), 1, costs=costs)
     assert not inst.symmetric
-    solution = solve_ortools(inst, time_limit_s=0.2)
+    solution = solve_ortools(inst, time_limit=0.2)
     assert solution.makespan() == 3.0
     with pytest.raises(HaloError, match="symmetric"):
-        polish(solution, time_limit_s=None, max_iterations=5)
+        polish(solution, Budget.steps(5))
     with pytest.raises(HaloError, match="symmetric"):
         solve_sweep(inst)
 
@@ -235,9 +236,9 @@ def test_lkh_takes_a_matrix_with_service_times():
 
     unit = Instance(HAND.tasks, HAND.depots, 2, costs=HAND.costs, service=HAND.service)
     # at one speed the best split is {A, B} (2 + 3 + 4 + 1.5 = 10.5) and {C} (8 + 0.5)
-    assert solve_lkh(unit, time_limit_s=1).makespan() == pytest.approx(10.5)
+    assert solve_lkh(unit, time_limit=1).makespan() == pytest.approx(10.5)
     with pytest.raises(HaloError, match="one speed"):
-        solve_lkh(HAND, time_limit_s=1)
+        solve_lkh(HAND, time_limit=1)
 
 
 def test_costs_symmetric_to_rounding_are_made_symmetric():
@@ -251,7 +252,7 @@ def test_costs_symmetric_to_rounding_are_made_symmetric():
     np.testing.assert_array_equal(inst.costs, inst.costs.T)
     assert inst.costs[0, 1] == pytest.approx(3.0, rel=1e-12)
     # by hand: 0 -> 3 -> 4 -> 0 is 3 + 1 + 4 = 8, whichever way round
-    assert solve(inst, iterations=10).makespan() == pytest.approx(8.0)
+    assert solve(inst, iterations=10).solution.makespan() == pytest.approx(8.0)
     far = line.copy()
     far[1, 0] *= 1 + 1e-6
     assert not Instance(np.zeros((2, 2)), np.zeros((1, 2)), 1, costs=far).symmetric

@@ -33,6 +33,14 @@ def test_bad_input_gives_one_error_line(tmp_path, data_dir, capsys, args, messag
     assert line.startswith("halo: error:") and message in line
 
 
+def _exit_code(argv: list[str]) -> int:
+    """``main``'s exit status, or argparse's for a malformed argument."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
 def test_zero_robots_is_rejected(tmp_path, data_dir, capsys):
     with pytest.raises(SystemExit) as exc:
         main(
@@ -78,7 +86,7 @@ def test_entry_point_runs_without_traceback(tmp_path):
         [
             sys.executable,
             "-m",
-            "halo_vrp.cli",
+            "halo_vrp",
             "solve",
             "missing.tsp",
             "--output-dir",
@@ -126,10 +134,12 @@ def test_solve_turns_and_samples(tmp_path, capsys):
         data = json.loads((tmp_path / f"default_n100_m5.{method}.json").read_text())
         assert data["method"] == method
         assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
-    for bad in (["--turns", "0"], ["--samples", "-1"]):
-        with pytest.raises(SystemExit) as exc:
-            main(["solve", *bad, "--output-dir", str(tmp_path)])
-        assert exc.value.code != 0 and "must be at least" in capsys.readouterr().err
+    capsys.readouterr()
+    for bad in (["--turns", "0"], ["--samples", "-1"], ["--time-limit", "0"], ["--seed", "x"]):
+        code = _exit_code(["solve", *bad, "--output-dir", str(tmp_path)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and ("must be at least" in err[-1] or "must be above 0" in err[-1]
+                              or "not int: 'x'" in err[-1]), err  # fmt: skip
 
 
 def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
@@ -138,9 +148,9 @@ def test_solve_without_load_rounds_visits_every_task_once(tmp_path, capsys):
     data = json.loads((tmp_path / "default_n100_m5.halo-turns4.json").read_text())
     assert data["method"] == "halo-turns4"
     assert sorted(t for r in data["routes"] for t in r) == list(range(2, 102))
-    with pytest.raises(SystemExit) as exc:
-        main(["solve", "--load-rounds", "-1", "--output-dir", str(tmp_path)])
-    assert exc.value.code != 0 and "must be at least 0" in capsys.readouterr().err
+    capsys.readouterr()
+    assert main(["solve", "--load-rounds", "-1", "--output-dir", str(tmp_path)]) == 2
+    assert _error_line(capsys) == "halo: error: load rounds must be at least 0, got -1"
 
 
 @pytest.mark.slow  # a simulated mission and a GIF

@@ -7,9 +7,9 @@ import pytest
 from halo_vrp import generate, solve
 from halo_vrp.allocator.decode import turn_shifts
 from halo_vrp.allocator.exported import exported_network, sha256
+from halo_vrp.allocator.method import exported_for
 from halo_vrp.allocator.model import SHIPPED, load_network
 from halo_vrp.allocator.policy import allocate, torch_scores
-from halo_vrp.solve import _exported
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -40,21 +40,22 @@ def test_export_scores_match_the_torch_network(name):
 
 def test_solve_decodes_with_the_export_and_small_instances_in_torch():
     big, small = generate(60, 4, seed=2), generate(5, 2, seed=2)
-    assert _exported(big.num_tasks, "default") is not None
-    assert _exported(small.num_tasks, "default") is None  # fewer tasks than the export holds
+    assert exported_for(big.num_tasks, "default") is not None
+    assert exported_for(small.num_tasks, "default") is None  # fewer tasks than the export holds
     for inst in (big, small):
-        sol = solve(inst, "halo")
+        result = solve(inst, "halo")
+        sol = result.solution
         sol.validate()
         # the same decode with the torch network: the same allocation here
         ref = allocate(load_network("default"), inst)
         assert sol.makespan() == pytest.approx(ref.makespan(), rel=1e-12)
-        assert sol.method == ref.method == "halo-turns4"
+        assert result.method == "halo-turns4"
 
 
 def test_a_halo_solve_does_not_import_torch():
     code = (
         "import sys; from halo_vrp import generate, solve; "
-        "solve(generate(40, 3, seed=1), 'halo').validate(); print('torch' in sys.modules)"
+        "solve(generate(40, 3, seed=1), 'halo'); print('torch' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
@@ -65,5 +66,6 @@ def test_a_checkpoint_runs_in_torch(tmp_path):
 
     path = save_model(load_network("default"), tmp_path / "mine.pt")
     assert exported_network(str(path)) is None
-    sol = solve(generate(30, 3, seed=0), "halo", model=str(path))
-    assert sol.makespan() == pytest.approx(solve(generate(30, 3, seed=0), "halo").makespan())
+    sol = solve(generate(30, 3, seed=0), "halo", model=str(path)).solution
+    same = solve(generate(30, 3, seed=0), "halo").solution
+    assert sol.makespan() == pytest.approx(same.makespan())

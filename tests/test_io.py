@@ -5,6 +5,8 @@ import pytest
 import vrplib
 
 from halo_vrp import HaloError, Instance, Solution, generate, io, solve
+from halo_vrp.options import SolveOptions
+from halo_vrp.solve import Result
 
 
 def test_vrplib_round_trip_multi_depot(tmp_path):
@@ -83,9 +85,10 @@ def test_npz_needs_locs(tmp_path):
 
 def test_json_and_sol(tmp_path, data_dir):
     inst = io.read(data_dir / "two_depots.vrp")[0]
-    sol = Solution(inst, [[0, 2], [1, 3], [4], [5]], method="hand")
-    io.write_json(tmp_path / "s.json", sol)
+    sol = Solution(inst, [[0, 2], [1, 3], [4], [5]])
+    io.write_json(tmp_path / "s.json", Result(sol, "hand", 0.5, SolveOptions(seed=3)))
     data = json.loads((tmp_path / "s.json").read_text())
+    assert (data["method"], data["runtime_s"], data["seed"]) == ("hand", 0.5, 3)
     assert data["routes"] == [[2, 5], [4, 6], [7], [8]]
     assert data["makespan"] == pytest.approx(sol.makespan())
     io.write_sol(tmp_path / "s.sol", sol)
@@ -288,7 +291,7 @@ def test_explicit_form_gives_the_same_answer_as_coordinates(tmp_path, method):
     inst = Instance(np.round(unit.tasks * 1000), np.round(unit.depots * 1000), 4, name="i")
     io.write_vrplib(tmp_path / "i.vrp", inst, explicit=True)
     explicit = io.read(tmp_path / "i.vrp")[0]
-    a, b = solve(inst, method, seed=1), solve(explicit, method, seed=1)
+    a, b = (solve(i, method, seed=1).solution for i in (inst, explicit))
     assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
     assert a.makespan() == b.makespan()
 
@@ -317,8 +320,8 @@ def test_node_ids_are_taken_from_the_rows_not_their_order(tmp_path):
     np.testing.assert_array_equal(inst.task_ids, [2, 3])
     np.testing.assert_array_equal(inst.tasks, [[1, 0], [10, 0]])
     np.testing.assert_array_equal(inst.service, [5, 0])
-    assert solve(inst, iterations=20).makespan() == pytest.approx(20.0)
-    assert solve(inst, "ortools", time_limit_s=0.5).makespan() == pytest.approx(20.0)
+    assert solve(inst, iterations=20).solution.makespan() == pytest.approx(20.0)
+    assert solve(inst, "ortools", time_limit=0.5).solution.makespan() == pytest.approx(20.0)
 
 
 @pytest.mark.parametrize(

@@ -117,7 +117,7 @@ def test_wrong_arguments_are_refused_and_the_switch_comes_first():
 
 
 def test_every_kernel_with_a_signature_is_in_the_build():
-    for name in ("halo_vrp.baselines.polish", "halo_vrp.online.policies.halo", *kernels.SOURCES):
+    for name in ("halo_vrp.baselines.polish", "halo_vrp.online.policies.roster", *kernels.SOURCES):
         import_module(name)
     signed = {k.py_func.__module__ for k in kernels._REGISTRY.values() if k.signature}
     assert signed == set(kernels.SOURCES)

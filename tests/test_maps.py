@@ -30,7 +30,7 @@ def test_warehouse_instance_solves_and_its_makespan_is_recomputed(tmp_path):
     base = grid_map(warehouse(bays=3, rows=3, shelf=6), cell=0.5)
     inst, on_map = map_instance(base, 40, 4, seed=1, service=0.25)
     assert inst.symmetric and not inst.embedded
-    sol = solve(inst, time_limit_s=0.2)
+    sol = solve(inst, time_limit=0.2).solution
     sol.validate()
     for i, route in enumerate(sol.routes):
         nodes = np.concatenate([[0], 1 + route, [0]]) if len(route) else []
@@ -48,7 +48,7 @@ def test_warehouse_instance_solves_and_its_makespan_is_recomputed(tmp_path):
 def test_plotted_routes_follow_the_maps_shortest_paths():
     base = grid_map(warehouse(bays=2, rows=2, shelf=5))
     inst, on_map = map_instance(base, 12, 2, seed=3)
-    sol = solve(inst, "sweep")
+    sol = solve(inst, "sweep").solution
     ax = plot_solution(sol, on_map=on_map)
     blocked = on_map.blocked
     h = blocked.shape[0]
@@ -85,7 +85,7 @@ def test_road_graph_one_way_streets_make_asymmetric_costs(tmp_path):
     inst, _ = map_instance(read_road(tmp_path / "ring.graphml"), 3, 1, depot=(0, 0))
     assert not inst.symmetric
     assert inst.costs[0, 1] == 1.0 and inst.costs[1, 0] == 3.0  # around the ring
-    assert solve(inst, time_limit_s=0.5).makespan() == pytest.approx(4.0)  # ortools, the one fit
+    assert solve(inst, time_limit=0.5).solution.makespan() == pytest.approx(4.0)  # ortools
 
 
 def test_a_map_in_pieces_is_refused():

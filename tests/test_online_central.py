@@ -5,17 +5,17 @@ import numpy as np
 import pytest
 
 from halo_vrp.baselines import ortools_routes
-from halo_vrp.baselines.polish import complete_routes
+from halo_vrp.baselines.insertion import complete_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online import OwnRoute, Scenario, SimConfig, simulate
+from halo_vrp.online.oracle import oracle_instance, oracle_result
 from halo_vrp.online.policies import central as central_module
 from halo_vrp.online.policies.central import OrtoolsRH, PolishRH
-from halo_vrp.online.policies.oracle import oracle_instance, oracle_result
 from halo_vrp.solution import Solution
 
 # a solution cap reached long before the time limit: runs do not depend on the machine's speed
-FIXED_SEARCH = dict(time_limit_s=30.0, solution_limit=10)
+FIXED_SEARCH = dict(time_limit=30.0, solution_limit=10)
 
 
 def _comparable(result):
@@ -65,7 +65,7 @@ def test_ortools_rh_falls_back_to_sweep(monkeypatch):
 
 def test_ortools_rh_rejects_bad_limits():
     with pytest.raises(HaloError):
-        OrtoolsRH(time_limit_s=0)
+        OrtoolsRH(time_limit=0)
     with pytest.raises(HaloError):
         OrtoolsRH(solution_limit=0)
 

@@ -3,7 +3,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from halo_vrp.online import HaloOnline, OwnRoute, RobotView, SimConfig, get_policy, simulate
+from halo_vrp.online import (
+    HaloLocal,
+    OwnRoute,
+    RobotView,
+    Roster,
+    SimConfig,
+    get_policy,
+    simulate,
+)
 
 
 def _view(**kw) -> RobotView:
@@ -24,7 +32,7 @@ def _view(**kw) -> RobotView:
 
 def test_alone_halo_local_is_own_route():
     view = _view()
-    assert np.array_equal(HaloOnline(prior=None).plan(view), OwnRoute().plan(view))
+    assert np.array_equal(HaloLocal().plan(view), OwnRoute().plan(view))
 
 
 def test_share_splits_with_neighbours():
@@ -35,7 +43,7 @@ def test_share_splits_with_neighbours():
         neighbour_plans=(np.zeros(0, np.int64),),
         neighbour_links=np.zeros((1, 1), bool),
     )
-    mine = view.task_ids[HaloOnline(prior=None).share(view)]
+    mine = view.task_ids[HaloLocal().share(view)]
     assert len(np.unique(mine)) == len(mine) and set(mine) <= set(view.task_ids)
     assert 0 < len(mine) < len(view.task_ids)  # the neighbour is predicted to take a share
 
@@ -49,7 +57,7 @@ def test_silent_robot_nearer_to_a_task_takes_it():
         silent_depots=np.array([[0.9, 0.9]]),
     )
     # task 5 is nearer to the silent robot, which sees it: the ego leaves it
-    local = HaloOnline(prior=None)
+    local = HaloLocal()
     assert set(local.plan(view)) == {4, 6}
     # out of its sight (r = 0.01) the ego cannot count on it
     assert set(local.plan(replace(view, obs_radius=0.01))) == {4, 5, 6}
@@ -94,7 +102,7 @@ def _roster_view(time: float, robot: int = 0) -> RobotView:
 def test_roster_prior_splits_by_owner_then_helps_the_overdue():
     from halo_vrp.online.policies.prior import roster_prior
 
-    policy = HaloOnline()
+    policy = Roster(prior="halo")
     prior = roster_prior(np.array([[0.1, 0.1], [0.9, 0.9]]), 4)
     assert prior.owners(_roster_view(0.0).task_positions).tolist() == [0, 0, 1, 1]
     assert set(policy.plan(_roster_view(0.0, robot=0))) == {0, 1}
@@ -112,10 +120,10 @@ def test_an_idle_robot_takes_the_known_tasks_close_to_it():
     # and 0.18 away; a reach of 0.3 mean task spacings (1 / sqrt(4)) is 0.15
     view = replace(_roster_view(0.0), task_ids=np.array([2, 3]), position=np.array([0.75, 0.85]))
     view = replace(view, task_positions=_roster_view(0.0).task_positions[2:])
-    assert HaloOnline(idle_reach=0.3).plan(view).tolist() == [2]
-    assert len(HaloOnline(idle_reach=0).plan(view)) == 0
+    assert Roster(prior="halo", idle_reach=0.3).plan(view).tolist() == [2]
+    assert len(Roster(prior="halo", idle_reach=0).plan(view)) == 0
     # a robot with tasks of its own does not reach for others'
-    assert set(HaloOnline(idle_reach=10).plan(_roster_view(0.0, robot=0))) == {0, 1}
+    assert set(Roster(prior="halo", idle_reach=10).plan(_roster_view(0.0, robot=0))) == {0, 1}
 
 
 def test_roster_prior_is_a_partition_and_repeatable():
@@ -127,7 +135,7 @@ def test_roster_prior_is_a_partition_and_repeatable():
     _prior.cache_clear()
     b = roster_prior(depots, 60).owners(pts)
     assert np.array_equal(a, b) and a.min() >= 0 and a.max() < 7
-    orders = HaloOnline().standing_orders(depots, pts, 60)
+    orders = Roster(prior="halo").standing_orders(depots, pts, 60)
     assert (orders.cells.sum(axis=0) == 1).all()  # every cell has exactly one owner
     assert (orders.roam_after >= orders.wake_times.max()).all()
 
@@ -147,11 +155,11 @@ def test_bad_halo_options_are_refused():
     from halo_vrp.errors import HaloError
 
     with pytest.raises(HaloError, match="roster prior"):
-        HaloOnline(prior="nope")
+        Roster(prior="nope")
     with pytest.raises(HaloError, match="patience"):
-        HaloOnline(patience=0)
+        Roster(prior="halo", patience=0)
     with pytest.raises(HaloError, match="roster"):
-        HaloOnline().plan(_view())  # a view without the fleet's roster
+        Roster(prior="halo").plan(_view())  # a view without the fleet's roster
 
 
 def test_halo_online_same_seed_same_result():
@@ -206,7 +214,7 @@ def _pair_view(robot: int, memory=None, plans=None, ids=range(6)) -> RobotView:
 
 @pytest.mark.parametrize("prior", ["halo", "sweep"])
 def test_robots_that_know_alike_plan_alike(prior):
-    policy = HaloOnline(prior=prior)
+    policy = Roster(prior=prior)
     plans = [set(policy.plan(_pair_view(i)).tolist()) for i in (0, 1)]
     # both run the joint plan on the same knowledge: the routes are disjoint and cover all
     assert plans[0].isdisjoint(plans[1]) and plans[0] | plans[1] == set(range(6))
@@ -216,12 +224,12 @@ def test_robots_that_know_alike_plan_alike(prior):
 
 
 def test_a_joint_plan_stands_until_its_pool_gains_a_task(monkeypatch):
-    from halo_vrp.online.policies import halo
+    from halo_vrp.online.policies import roster as halo
 
     calls = []
     routes = halo.joint_routes
     monkeypatch.setattr(halo, "joint_routes", lambda *a: calls.append(1) or routes(*a))
-    policy, memory = HaloOnline(on_the_way=0), [{}, {}]
+    policy, memory = Roster(prior="halo", on_the_way=0), [{}, {}]
     first = [policy.plan(_pair_view(i, memory[i])) for i in (0, 1)]
     assert len(calls) == 1  # the second robot's call meets the first's result
     plans = {0: first[0], 1: first[1]}
@@ -238,7 +246,7 @@ def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_pl
     from halo_vrp.online.world import World
 
     cfg = SimConfig(8, 60, comm_radius=0.3, seed=4)
-    world = World(cfg, HaloOnline(prior="sweep"), beacon=True)
+    world = World(cfg, Roster(), beacon=True)
     compared = 0
 
     def outstanding(plans, done):  # a member that kept its plan still lists what is done since
@@ -266,7 +274,7 @@ def test_members_of_a_radio_group_with_the_same_knowledge_make_the_same_joint_pl
 def test_a_handed_over_task_stays_with_its_new_holder():
     # robot 1's plan last held task 0 (in robot 0's part): robot 0 leaves it, robot 1 keeps it
     claims = np.array([1, -1, -1, -1])
-    policy = HaloOnline(on_the_way=0)
+    policy = Roster(prior="halo", on_the_way=0)
     assert set(policy.plan(replace(_roster_view(0.0, robot=0), claims=claims))) == {1}
     assert set(policy.plan(replace(_roster_view(0.0, robot=1), claims=claims))) == {0, 2, 3}
 
@@ -287,15 +295,15 @@ def test_others_tasks_on_the_way_are_taken():
         roster=roster,
         num_tasks=3,
     )
-    assert HaloOnline().plan(view).tolist() == [8, 7]
-    assert HaloOnline(on_the_way=0).plan(view).tolist() == [7]
+    assert Roster(prior="halo").plan(view).tolist() == [8, 7]
+    assert Roster(prior="halo", on_the_way=0).plan(view).tolist() == [7]
 
 
 def test_plans_are_claims_passed_on_by_messages():
     from halo_vrp.online.world import World
 
     cfg = SimConfig(2, 20, comm_radius=1.5, seed=2)
-    world = World(cfg, HaloOnline(on_the_way=0), beacon=True)
+    world = World(cfg, Roster(prior="halo", on_the_way=0), beacon=True)
     world.begin_step()
     plans = [list(p) for p in world.robots.plans]
     assert world.end_step() is None
@@ -306,7 +314,7 @@ def test_plans_are_claims_passed_on_by_messages():
         assert (claim_by[j, plans[j]] == j).all()
 
 
-class _NoRally(HaloOnline):
+class _NoRally(Roster):
     """HALO whose robots wait at their depots in both worlds (no rally point)."""
 
     def standing_orders(self, roster, centres, num_tasks):
@@ -317,16 +325,16 @@ def test_rally_changes_only_the_ending_without_beacon():
     from halo_vrp.online.world import World
 
     cfg = SimConfig(6, 40, seed=2)
-    a, b = simulate(cfg, HaloOnline()), simulate(cfg, _NoRally())
+    a, b = simulate(cfg, Roster(prior="halo")), simulate(cfg, _NoRally(prior="halo"))
     for r in (a, b):
         assert r.complete and r.tasks_completed == 40
     # the beacon world waits at the depots either way
     assert (a.makespan, a.completion_time) == (b.makespan, b.completion_time)
     # without it, robots with nothing to do wait together at the centre of the square
-    world = World(cfg, HaloOnline(), beacon=False, trace=True)
+    world = World(cfg, Roster(prior="halo"), beacon=False, trace=True)
     world.run()
     assert any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)
-    world = World(cfg, HaloOnline(), beacon=True, trace=True)
+    world = World(cfg, Roster(prior="halo"), beacon=True, trace=True)
     world.run()
     assert not any(p[1:] == (0.5, 0.5) for track in world.waypoints for p in track)
 
@@ -339,7 +347,7 @@ def test_a_crashed_robot_in_sight_is_silent():
     depots = np.array([[0.5, 0.5], [0.6, 0.5], [0.95, 0.95]])
     tasks = np.random.default_rng(0).random((10, 2))
     scenario = Scenario(depots, tasks, np.array([np.inf, 0.0, np.inf]))  # robot 1 never moves
-    world = World(cfg, HaloOnline(prior=None), beacon=True, scenario=scenario)
+    world = World(cfg, HaloLocal(), beacon=True, scenario=scenario)
     world.begin_step()
     view = world.robots._view(0, np.ones(10, dtype=bool), world.t, np.flatnonzero(world.alive))
     assert not world.alive[1]
@@ -361,13 +369,13 @@ def test_a_robot_helps_a_holder_whose_route_is_longer_than_its_own_plus_the_deto
         num_tasks=100,  # a task spacing of 0.1: the margin is 0.5, the idle reach 0.1
         claims=np.ones(7, np.int64),
     )
-    assert HaloOnline(prior="sweep").plan(view).tolist() == [0]
-    assert len(HaloOnline(prior="sweep", help_margin=0).plan(view)) == 0
+    assert Roster().plan(view).tolist() == [0]
+    assert len(Roster(help_margin=0).plan(view)) == 0
     # with only that task, robot 1's route (0.86) is no longer than robot 0's detour (0.94)
     alone = replace(
         view, task_ids=np.arange(1), task_positions=tasks[:1], claims=np.ones(1, np.int64)
     )
-    assert len(HaloOnline(prior="sweep").plan(alone)) == 0
+    assert len(Roster().plan(alone)) == 0
 
 
 def test_the_replans_news_outside_the_plan_skips_would_mostly_keep_the_plan():

@@ -6,6 +6,7 @@ from halo_vrp import generate
 from halo_vrp.allocator.decode import (
     LOAD_DECAY,
     LOAD_PRICE,
+    decode_name,
     load_gains,
     sample_allocations,
     turn_shifts,
@@ -34,10 +35,8 @@ def test_valid_solution(turns, samples, depot):
     sol.validate()
     assert len(sol.routes) == 4
     assert sol.makespan() >= inst.lower_bound() - 1e-9
-    assert sol.runtime_s > 0
     # the makespan recomputed from the routes equals the batched routing of the greedy lengths
     if turns == 1 and samples == 0:
-        assert sol.method == "halo-greedy"
         plain = allocate(_net(), inst, turns=1, router=ROUTER, load_rounds=0)
         lengths = greedy_lengths(
             _net(), inst.tasks[None], inst.robot_starts[None], inst.robot_depots[None], ROUTER
@@ -172,6 +171,12 @@ def test_log_probs_options():
 
 def test_default_turns_by_fleet_size():
     net = _net()
-    assert allocate(net, generate(40, 20, seed=1), router=ROUTER).method == "halo-turns4"
-    assert allocate(net, generate(40, 21, seed=1), router=ROUTER).method == "halo-greedy"
-    assert allocate(net, generate(40, 21, seed=1), turns=2, router=ROUTER).method == "halo-turns2"
+    assert decode_name(20, None, 0) == "halo-turns4"
+    assert decode_name(21, None, 0) == "halo-greedy"
+    assert decode_name(21, 2, 3) == "halo-turns2-samples3"
+    assert decode_name(5, 4, 0, anchored=False) == "halo-greedy"  # no anchors to turn
+    # one turn above 20 robots: the default decode is the greedy one
+    inst = generate(40, 21, seed=1)
+    default = allocate(net, inst, router=ROUTER).routes
+    greedy = allocate(net, inst, turns=1, router=ROUTER).routes
+    assert all(np.array_equal(a, b) for a, b in zip(default, greedy, strict=True))

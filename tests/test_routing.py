@@ -23,7 +23,7 @@ ROUTERS = [
     NumbaRouter(kicks=20),
     ExactRouter(),
     ORToolsRouter(guided_local_search=False),
-    ORToolsRouter(time_limit_s=0.05),
+    ORToolsRouter(time_limit=0.05),
     LKHRouter(runs=1),
 ]
 
@@ -167,7 +167,7 @@ def test_bad_parameters_raise():
     with pytest.raises(HaloError):
         NumbaRouter(kicks=-1)
     with pytest.raises(HaloError):
-        ORToolsRouter(time_limit_s=0)
+        ORToolsRouter(time_limit=0)
 
 
 def test_route_allocation_round_trip():

@@ -44,17 +44,14 @@ def test_validate_rejects_bad_routes(routes, message):
 
 def test_to_dict_uses_file_node_ids():
     inst = Instance([[1, 0], [0, 1]], [[0, 0]], 1, task_ids=[7, 3], depot_ids=[5])
-    d = Solution(inst, [[1, 0]], method="x", runtime_s=0.5, seed=3).to_dict()
+    d = Solution(inst, [[1, 0]]).to_dict()
     assert d["routes"] == [[3, 7]]
     assert d["makespan"] == pytest.approx(2 + np.sqrt(2))
     assert set(d) == {
         "instance",
-        "method",
         "num_robots",
         "makespan",
         "lower_bound",
         "routes",
         "route_lengths",
-        "runtime_s",
-        "seed",
     }

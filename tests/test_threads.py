@@ -42,6 +42,6 @@ def test_serial_and_parallel_routes_are_the_same():
 @pytest.mark.parametrize("method", ["halo", "sweep"])
 def test_threads_do_not_change_the_solution(method):
     inst = generate(60, 4, seed=1)
-    one, two = (solve(inst, method, threads=t) for t in (1, 2))
+    one, two = (solve(inst, method, threads=t).solution for t in (1, 2))
     assert one.makespan() == two.makespan()
     assert [r.tolist() for r in one.routes] == [r.tolist() for r in two.routes]

@@ -17,9 +17,11 @@ from halo_vrp.edge_weights import coordinate_costs, embed, unpack_matrix
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance, check_costs
 from halo_vrp.solution import Solution
+from halo_vrp.vrplib_text import id_order, node_ids, split_edge_weights
 
 if TYPE_CHECKING:  # maps import scipy's graph routines, which a plain solve never needs
     from halo_vrp.maps import Map
+    from halo_vrp.solve import Result
 
 TEXT_SUFFIXES = (".vrp", ".tsp")
 
@@ -62,74 +64,6 @@ _SECTIONS = {"node_coord", "depot", "edge_weight", "service_time", "display_data
 _TYPES = {"TSP", "ATSP", "MTSP", "CVRP", "VRP"}
 
 
-def _section_end(lines: list[str], start: int) -> int:
-    """The line after the section whose header is ``lines[start]``, by vrplib's own rule: the
-    next ``*_SECTION`` line or ``EOF``."""
-    return next(
-        (i for i in range(start + 1, len(lines)) if "_SECTION" in lines[i] or "EOF" in lines[i]),
-        len(lines),
-    )
-
-
-def _split_edge_weights(text: str) -> tuple[str, np.ndarray | None]:
-    """The file without its ``EDGE_WEIGHT_SECTION``, and that section's values in order.
-
-    vrplib unpacks only two of TSPLIB's matrix layouts and fails on the others, so the section
-    is taken out before vrplib reads the rest and unpacked by
-    ``halo_vrp.edge_weights.unpack_matrix``.
-    """
-    lines = text.splitlines()
-    heads = [i for i, line in enumerate(lines) if "EDGE_WEIGHT_SECTION" in line]
-    if not heads:
-        return text, None
-    start = heads[0]
-    stop = _section_end(lines, start)
-    body = " ".join(line for line in lines[start + 1 : stop] if not line.strip().startswith("#"))
-    try:
-        values = np.array(body.split(), dtype=np.float64)
-    except ValueError:
-        raise HaloError("EDGE_WEIGHT_SECTION holds a non-numeric value") from None
-    return "\n".join(lines[:start] + lines[stop:]), values
-
-
-# Sections with one row per node, each row opening with the node's id.
-_NODE_SECTIONS = ("node_coord", "display_data", "service_time", "demand")
-
-
-def _node_ids(text: str) -> dict[str, list[str]]:
-    """Each node section's first column (the node ids as written), in the file's row order.
-
-    vrplib drops that column and keeps the rows in file order, which TSPLIB does not require
-    to be the ids' order, so the ids are read here, beside it.
-    """
-    lines = [line.strip() for line in text.splitlines()]
-    lines = [line for line in lines if line and not line.startswith("#")]  # vrplib's text2lines
-    ids = {}
-    for start, head in enumerate(lines):
-        name = head.strip(" :").removesuffix("_SECTION").lower()
-        if "_SECTION" in head and name in _NODE_SECTIONS:
-            ids[name] = [line.split()[0] for line in lines[start + 1 : _section_end(lines, start)]]
-    return ids
-
-
-def _id_order(ids: list[str], label: str) -> np.ndarray:
-    """The rows of a node section in id order, for ids that number the nodes ``1..n`` once
-    each (``n`` the section's rows, already checked against ``DIMENSION``)."""
-    try:
-        nodes = np.array([int(tok) for tok in ids], dtype=np.int64)
-    except ValueError:
-        bad = next(tok for tok in ids if not tok.lstrip("+-").isdigit())
-        raise HaloError(f"{label} has a node id that is not an integer ({bad!r})") from None
-    n = len(nodes)
-    outside = (nodes < 1) | (nodes > n)
-    if outside.any():
-        raise HaloError(f"{label} lists node {nodes[outside][0]}, outside 1..{n}")
-    seen = np.bincount(nodes, minlength=n + 1)
-    if (seen > 1).any():
-        raise HaloError(f"{label} lists node {int(np.argmax(seen > 1))} twice")
-    return np.argsort(nodes)
-
-
 def _coords(data: dict, ids: dict, key: str, label: str, n: int | None) -> np.ndarray:
     """A coordinate section's rows ``(n, 2)`` in node-id order."""
     try:
@@ -140,7 +74,7 @@ def _coords(data: dict, ids: dict, key: str, label: str, n: int | None) -> np.nd
         raise HaloError(f"{label} must hold 2-D coordinates")
     if n is not None and len(coords) != n:
         raise HaloError(f"DIMENSION is {n} but {label} holds {len(coords)} nodes")
-    coords = coords[_id_order(ids[key], label)]
+    coords = coords[id_order(ids[key], label)]
     bad = ~np.isfinite(coords).all(axis=1)
     if bad.any():
         raise HaloError(f"node {int(np.argmax(bad)) + 1} has a non-finite coordinate")
@@ -155,7 +89,7 @@ def _node_values(data: dict, ids: dict, key: str, label: str, n: int) -> np.ndar
         raise HaloError(f"{label} must hold one number per node") from None
     if values.shape != (n,):
         raise HaloError(f"{label} holds {values.size} values for {n} nodes")
-    return values[_id_order(ids[key], label)]
+    return values[id_order(ids[key], label)]
 
 
 def read_vrplib(
@@ -180,12 +114,42 @@ def read_vrplib(
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise HaloError(f"cannot read the file ({type(exc).__name__})") from None
-    text, weights = _split_edge_weights(text)
+    text, weights = split_edge_weights(text)
     try:
         data = vrplib.parse.parse_vrplib(text, compute_edge_weights=False)
     except Exception as exc:  # vrplib raises many types on malformed text
         raise HaloError(f"malformed VRPLIB file ({type(exc).__name__}: {exc})") from None
-    ids = _node_ids(text)
+    ids = node_ids(text)
+    _refuse_what_changes_the_problem(data)
+    coords, costs, n = _costs(data, ids, weights, tsplib_rounding)
+    embedded = coords is None
+    if embedded:
+        coords = embed(costs)
+    if "demand" in data and np.ndim(data["demand"]) == 1:  # zeros: only its ids matter
+        _node_values(data, ids, "demand", "DEMAND_SECTION", n)
+    depot = np.atleast_1d(np.asarray(data.get("depot", [0]), dtype=np.int64))
+    if len(depot) == 0 or depot.min() < 0 or depot.max() >= n:
+        shown = (depot + 1).tolist()
+        raise HaloError(f"unknown depot id in DEPOT_SECTION {shown} (nodes are 1..{n})")
+    if len(np.unique(depot)) != len(depot):
+        raise HaloError("DEPOT_SECTION lists a depot twice")
+    service = None
+    if "service_time" in data:
+        if np.ndim(data["service_time"]) == 0:  # the SERVICE_TIME field: one for every task
+            service = np.full(n, float(data["service_time"]))
+            service[depot] = 0.0
+        else:
+            service = _node_values(data, ids, "service_time", "SERVICE_TIME_SECTION", n)
+    if num_robots is None:
+        if "vehicles" not in data:
+            raise HaloError("no VEHICLES field; give the number of robots (--robots)")
+        num_robots = data["vehicles"]
+    fields = {"costs": costs, "service": service, "embedded": embedded}
+    return _from_nodes(path.stem, np.arange(1, n + 1), coords, depot, num_robots, **fields)
+
+
+def _refuse_what_changes_the_problem(data: dict) -> None:
+    """One ``HaloError`` for a type, section or limit that min-max routing cannot honour."""
     problem = str(data.get("type", "TSP")).upper()
     if problem not in _TYPES:
         raise HaloError(f"TYPE {problem} is not supported (min-max routing reads {sorted(_TYPES)})")
@@ -197,6 +161,11 @@ def read_vrplib(
             raise HaloError(f"{key.upper()} limits are not supported (min-max routing has none)")
     if "demand" in data and np.any(np.asarray(data["demand"], dtype=float) != 0):
         raise HaloError("DEMAND_SECTION with demands is not supported (no capacities here)")
+
+
+def _costs(data: dict, ids: dict, weights, tsplib_rounding: bool) -> tuple:
+    """The file's coordinates ``(n, 2)`` (``None`` without any), checked costs ``(n, n)``
+    (``None``: float Euclidean) and node count ``n``."""
     kind = str(data.get("edge_weight_type", "EUC_2D")).upper()
     n = data.get("dimension")
     n = None if n is None else int(n)
@@ -222,32 +191,9 @@ def read_vrplib(
         if "node_coord" not in data:
             raise HaloError(f"EDGE_WEIGHT_TYPE {kind} needs a NODE_COORD_SECTION")
         costs = coordinate_costs(kind, coords, tsplib_rounding)
-    embedded = coords is None
     if costs is not None:
         costs = check_costs(costs, np.arange(1, n + 1))  # before an embedding reads it
-    if embedded:
-        coords = embed(costs)
-    if "demand" in data and np.ndim(data["demand"]) == 1:  # zeros: only its ids matter
-        _node_values(data, ids, "demand", "DEMAND_SECTION", n)
-    depot = np.atleast_1d(np.asarray(data.get("depot", [0]), dtype=np.int64))
-    if len(depot) == 0 or depot.min() < 0 or depot.max() >= n:
-        shown = (depot + 1).tolist()
-        raise HaloError(f"unknown depot id in DEPOT_SECTION {shown} (nodes are 1..{n})")
-    if len(np.unique(depot)) != len(depot):
-        raise HaloError("DEPOT_SECTION lists a depot twice")
-    service = None
-    if "service_time" in data:
-        if np.ndim(data["service_time"]) == 0:  # the SERVICE_TIME field: one for every task
-            service = np.full(n, float(data["service_time"]))
-            service[depot] = 0.0
-        else:
-            service = _node_values(data, ids, "service_time", "SERVICE_TIME_SECTION", n)
-    if num_robots is None:
-        if "vehicles" not in data:
-            raise HaloError("no VEHICLES field; give the number of robots (--robots)")
-        num_robots = data["vehicles"]
-    fields = {"costs": costs, "service": service, "embedded": embedded}
-    return _from_nodes(path.stem, np.arange(1, n + 1), coords, depot, num_robots, **fields)
+    return coords, costs, n
 
 
 def _from_nodes(name, ids, coords, depot, num_robots, costs, service, **fields) -> Instance:
@@ -428,9 +374,9 @@ def read_map(path: str | Path) -> Map | None:
     return Map(**fields)
 
 
-def write_json(path: str | Path, solution: Solution) -> None:
-    """The solve JSON (docs: file formats)."""
-    Path(path).write_text(json.dumps(solution.to_dict(), indent=2) + "\n")
+def write_json(path: str | Path, result: Result) -> None:
+    """The solve JSON of a solve's result (docs: file formats)."""
+    Path(path).write_text(json.dumps(result.to_dict(), indent=2) + "\n")
 
 
 def write_sol(path: str | Path, solution: Solution) -> None:

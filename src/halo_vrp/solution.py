@@ -12,7 +12,8 @@ from halo_vrp.instance import Instance
 
 @dataclass
 class Solution:
-    """Routes for an instance.
+    """Routes for an instance. How they were made (method, time, seed) is the solve's record,
+    ``halo_vrp.solve.Result``.
 
     Parameters
     ----------
@@ -21,15 +22,10 @@ class Solution:
     routes
         ``routes[i]`` holds robot ``i``'s task indices (rows of ``instance.tasks``) in visiting
         order; ``len(routes) == instance.num_robots``.
-    method, runtime_s, seed
-        How it was made, recorded in the solve JSON.
     """
 
     instance: Instance
     routes: list[np.ndarray]
-    method: str = ""
-    runtime_s: float = 0.0
-    seed: int = 0
 
     def __post_init__(self) -> None:
         self.routes = [np.asarray(r, dtype=np.int64).reshape(-1) for r in self.routes]
@@ -62,16 +58,14 @@ class Solution:
             raise HaloError(f"task {int(np.argmax(counts))} is in {int(counts.max())} routes")
 
     def to_dict(self) -> dict:
-        """The solve JSON (node ids of the input file, depots left out; docs: file formats)."""
+        """The routes' part of the solve JSON (node ids of the input file, depots left out;
+        docs: file formats)."""
         lengths = self.route_lengths()
         return {
             "instance": self.instance.name,
-            "method": self.method,
             "num_robots": self.instance.num_robots,
             "makespan": float(lengths.max()) if len(lengths) else 0.0,
             "lower_bound": self.lower_bound(),
             "routes": [self.instance.task_ids[r].tolist() for r in self.routes],
             "route_lengths": lengths.tolist(),
-            "runtime_s": float(self.runtime_s),
-            "seed": int(self.seed),
         }

@@ -5,8 +5,9 @@
 - ``model``: the network (``HaloNet``, ``ModelConfig``), its checkpoints and the one loader
   of shipped weights and model files (``load_network``);
 - ``load_rounds``: load feedback on hard allocations; ``decode``: from the network's scores to
-  a routed ``Solution`` (numpy, no torch); ``policy``: ``log P`` for training and the online
-  policies, and the decode of a torch network;
+  a routed ``Solution`` (numpy, no torch); ``method``: the offline ``halo`` method;
+  ``policy``: ``log P`` for training and the online policies, and the decode of a torch
+  network;
 - ``exported`` and ``traced``: the shipped networks as ONNX graphs (the offline decode without
   torch) and as traced torch graphs (the online group splits).
 

@@ -23,13 +23,12 @@ stays 2-8 % above the sweep, and samples barely differ from the argmax; turned a
 network's answer to the sweep's several starting angles (docs: design decisions).
 
 No polish here: the min-max polish of the baselines is a separate step, so the network's own
-contribution stays visible. Nothing here imports torch: the command line's decode runs the
-ONNX export (``halo_vrp.solve``).
+contribution stays visible. Nothing here imports torch: the ``halo`` method
+(``halo_vrp.allocator.method``) runs the shipped networks' ONNX exports through it.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -66,6 +65,15 @@ def default_turns(num_robots: int) -> int:
     """The decode's turns when none are given: ``TURNS``, or 1 above
     ``TURNS_MAX_ROBOTS`` robots."""
     return TURNS if num_robots <= TURNS_MAX_ROBOTS else 1
+
+
+def decode_name(num_robots: int, turns: int | None, samples: int, anchored: bool = True) -> str:
+    """The name of a decode of ``num_robots`` robots: ``halo-greedy`` (one turn) or
+    ``halo-turnsT``, then ``-samplesK`` with samples."""
+    turns = default_turns(num_robots) if turns is None else turns
+    turns = turns if anchored else 1  # no anchors to turn: every turn is the same network
+    name = "halo-greedy" if turns == 1 else f"halo-turns{turns}"
+    return f"{name}-samples{samples}" if samples else name
 
 
 def turn_shifts(turns: int) -> np.ndarray:
@@ -175,8 +183,7 @@ def decode(
     -------
     Solution
         The allocation of least makespan of the ``turns x (1 + samples)`` routed in one router
-        call (the first on ties: the trained anchors' argmax); ``runtime_s`` is the wall time
-        of graph, network, decoding and routing together.
+        call (the first on ties: the trained anchors' argmax); ``decode_name`` names it.
     """
     turns = default_turns(instance.num_robots) if turns is None else turns
     if turns < 1:
@@ -187,14 +194,9 @@ def decode(
         raise HaloError(f"load_rounds must be non-negative, got {load_rounds}")
     router = router or default_router()
     turns = turns if anchored else 1  # no anchors to turn: every turn is the same network
-    method = "halo-greedy" if turns == 1 else f"halo-turns{turns}"
-    if samples:
-        method += f"-samples{samples}"
-    t0 = time.perf_counter()
     m, n = instance.num_robots, instance.num_tasks
     if n == 0:
-        routes = [np.zeros(0, np.int64) for _ in range(m)]
-        return Solution(instance, routes, method, time.perf_counter() - t0, seed)
+        return Solution(instance, [np.zeros(0, np.int64) for _ in range(m)])
     one = tuple(a[None] for a in (instance.robot_starts, instance.robot_depots, instance.tasks))
     u = np.asarray(scores(*(a.astype(np.float32) for a in one), turn_shifts(turns)), np.float32)
     if load_rounds:  # every robot sees every task offline: no view, no padding
@@ -207,4 +209,4 @@ def decode(
         assign = np.concatenate([assign[:, None], drawn], 1).reshape(-1, n)
     lengths, routes = route_shares(router, instance, assign)
     best = int(np.argmin(lengths.max(axis=1)))  # first minimum: the trained anchors win ties
-    return Solution(instance, routes[best], method, time.perf_counter() - t0, seed)
+    return Solution(instance, routes[best])

@@ -82,6 +82,37 @@ def _as_tensor(x, name: str, batch: int | None = None) -> torch.Tensor:
     return t
 
 
+def _mask(mask, b: int, rows: int) -> torch.Tensor:
+    """A bool mask of real rows, ``(B, rows)``: ``mask``, or all real."""
+    if mask is None:
+        return torch.ones(b, rows, dtype=torch.bool)
+    return torch.as_tensor(mask, dtype=torch.bool)
+
+
+def _task_neighbours(tasks: torch.Tensor, tmask: torch.Tensor, kk: int) -> torch.Tensor:
+    """Task-task edges ``(B, N, N)``: each real task from its ``kk`` nearest real tasks."""
+    b, n, _ = tasks.shape
+    task_task = torch.zeros(b, n, n, dtype=torch.bool)
+    if kk > 0:
+        d_tt = torch.cdist(tasks, tasks)
+        pair_t = tmask[:, :, None] & tmask[:, None, :] & ~torch.eye(n, dtype=torch.bool)[None]
+        d_tt = torch.where(pair_t, d_tt, torch.inf)
+        val, idx = torch.topk(d_tt, kk, dim=2, largest=False)
+        task_task.scatter_(2, idx, torch.isfinite(val))
+    return task_task
+
+
+def _nearest_shares(d_rt: torch.Tensor, rmask: torch.Tensor, task_robot: torch.Tensor):
+    """``rho`` ``(B, M)``: each robot's share of the tasks it is the nearest real robot to
+    (``d_rt`` ``(B, M, N)``), a tie between ``c`` robots counting ``1 / c`` to each."""
+    d_real = torch.where(rmask[:, :, None], d_rt, torch.inf)  # (B, M, N)
+    best = d_real.amin(dim=1, keepdim=True)  # (B, 1, N)
+    ties = (d_real <= best + _TIE).sum(dim=1, keepdim=True).clamp(min=1)  # (B, 1, N)
+    mine = (d_rt <= best + _TIE) & task_robot
+    known = task_robot.sum(dim=2)
+    return (mine.float() / ties).sum(dim=2) / known.clamp(min=1)
+
+
 def build_graph(
     robots,
     depots,
@@ -125,16 +156,7 @@ def build_graph(
         raise HaloError(f"depots has {depots.shape[1]} robots, robots has {m}")
     if k < 0:
         raise HaloError(f"k must be non-negative, got {k}")
-    rmask = (
-        torch.ones(b, m, dtype=torch.bool)
-        if robot_mask is None
-        else torch.as_tensor(robot_mask, dtype=torch.bool)
-    )
-    tmask = (
-        torch.ones(b, n, dtype=torch.bool)
-        if task_mask is None
-        else torch.as_tensor(task_mask, dtype=torch.bool)
-    )
+    rmask, tmask = _mask(robot_mask, b, m), _mask(task_mask, b, n)
     if rmask.shape != (b, m) or tmask.shape != (b, n):
         raise HaloError("robot_mask / task_mask shapes do not match robots / tasks")
 
@@ -155,24 +177,8 @@ def build_graph(
     eye = torch.eye(m, dtype=torch.bool)[None]
     robot_robot = rmask[:, :, None] & rmask[:, None, :] & ~eye
     task_robot = rmask[:, :, None] & tmask[:, None, :]
-
-    # Task-task k-nearest neighbours among the real tasks.
-    task_task = torch.zeros(b, n, n, dtype=torch.bool)
-    kk = min(k, n - 1)
-    if kk > 0:
-        d_tt = torch.cdist(tasks, tasks)
-        pair_t = tmask[:, :, None] & tmask[:, None, :] & ~torch.eye(n, dtype=torch.bool)[None]
-        d_tt = torch.where(pair_t, d_tt, torch.inf)
-        val, idx = torch.topk(d_tt, kk, dim=2, largest=False)
-        task_task.scatter_(2, idx, torch.isfinite(val))
-
-    # rho: for each task, is robot i the nearest of the real robots?
-    d_real = torch.where(rmask[:, :, None], d_rt, torch.inf)  # (B, M, N)
-    best = d_real.amin(dim=1, keepdim=True)  # (B, 1, N)
-    ties = (d_real <= best + _TIE).sum(dim=1, keepdim=True).clamp(min=1)  # (B, 1, N)
-    mine = (d_rt <= best + _TIE) & task_robot
-    known = task_robot.sum(dim=2)
-    rho = (mine.float() / ties).sum(dim=2) / known.clamp(min=1)
+    task_task = _task_neighbours(tasks, tmask, min(k, n - 1))
+    rho = _nearest_shares(d_rt, rmask, task_robot)
 
     return GraphBatch(
         task_xy=norm(tasks, tmask),

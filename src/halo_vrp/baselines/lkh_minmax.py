@@ -24,7 +24,7 @@ from halo_vrp.solution import Solution
 _SCALE = 1e6
 
 
-def solve_lkh(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> Solution:
+def solve_lkh(instance: Instance, time_limit: float = 10.0, seed: int = 0) -> Solution:
     """Min-max mTSP by LKH-3 (one depot, robots start at it), ``RUNS = 1`` within the limit.
 
     LKH-3 honours its time limit loosely (it checks it between trials); expect overruns of a
@@ -56,7 +56,7 @@ def solve_lkh(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> 
     )
     params = (
         f"PROBLEM_FILE = :stdin:\nSALESMEN = {m}\nMTSP_OBJECTIVE = MINMAX\nRUNS = 1\n"
-        f"TIME_LIMIT = {time_limit_s}\nSEED = {seed + 1}\nTRACE_LEVEL = 0\n"
+        f"TIME_LIMIT = {time_limit}\nSEED = {seed + 1}\nTRACE_LEVEL = 0\n"
     )
     spawn = multiprocessing.get_context("spawn")  # a clean LKH, whatever this process ran
     with ProcessPoolExecutor(1, mp_context=spawn) as child:
@@ -68,6 +68,6 @@ def solve_lkh(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> 
     breaks = np.roll(breaks, -int(np.argmax(breaks)))
     routes = [seg[1:] - 1 for seg in np.split(tour, np.flatnonzero(breaks)) if len(seg) > 1]
     routes += [np.zeros(0, np.int64)] * (m - len(routes))
-    solution = Solution(instance, routes, method="lkh", seed=seed)
+    solution = Solution(instance, routes)
     solution.validate()
     return solution

@@ -9,8 +9,6 @@ leave robots unused on large instances.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
@@ -72,7 +70,7 @@ def minmax_model(
 
 def ortools_routes(
     instance: Instance,
-    time_limit_s: float,
+    time_limit: float,
     solution_limit: int | None = None,
     span_coefficient: int = 100,
     fixed: dict[int, np.ndarray] | None = None,
@@ -86,7 +84,7 @@ def ortools_routes(
     instance
         Robot ``i`` starts at ``instance.robot_starts[i]`` and ends at
         ``instance.robot_depots[i]``.
-    time_limit_s
+    time_limit
         Wall-time limit of the search.
     solution_limit
         Stop after this many solutions (the first one counts); with a generous time limit the
@@ -122,7 +120,7 @@ def ortools_routes(
     params.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )
-    params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
+    params.time_limit.FromMilliseconds(max(1, int(round(time_limit * 1000))))
     if solution_limit is not None:
         params.solution_limit = int(solution_limit)
     assignment = None
@@ -146,34 +144,24 @@ def ortools_routes(
     return routes
 
 
-def solve_ortools(instance: Instance, time_limit_s: float = 10.0, seed: int = 0) -> Solution:
+def solve_ortools(instance: Instance, time_limit: float = 10.0) -> Solution:
     """Solve with OR-Tools: cheapest-arc first solution, then guided local search.
 
     Parameters
     ----------
     instance
         The problem (several depots and robots away from their depots are fine).
-    time_limit_s
+    time_limit
         Wall-time limit of the search.
-    seed
-        Recorded in the solution; OR-Tools' search here has no random seed.
 
     Returns
     -------
     Solution
-        ``method="ortools"``. Raises ``HaloError`` when OR-Tools finds no solution.
+        Raises ``HaloError`` when OR-Tools finds no solution.
     """
-    t_start = time.perf_counter()
     if instance.num_tasks == 0:
-        routes = [np.zeros(0, np.int64) for _ in range(instance.num_robots)]
-        return Solution(instance, routes, method="ortools", runtime_s=0.0, seed=seed)
-    routes = ortools_routes(instance, time_limit_s)
+        return Solution(instance, [np.zeros(0, np.int64) for _ in range(instance.num_robots)])
+    routes = ortools_routes(instance, time_limit)
     if routes is None:
-        raise HaloError(f"OR-Tools found no solution for {instance.name!r} in {time_limit_s} s")
-    return Solution(
-        instance,
-        routes,
-        method="ortools",
-        runtime_s=time.perf_counter() - t_start,
-        seed=seed,
-    )
+        raise HaloError(f"OR-Tools found no solution for {instance.name!r} in {time_limit} s")
+    return Solution(instance, routes)

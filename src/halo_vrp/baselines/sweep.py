@@ -16,8 +16,6 @@ groups whose routes come out long get fewer tasks in the next pass.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -34,7 +32,6 @@ def solve_sweep(
     router: Router | None = None,
     rotations: int = 8,
     passes: int = 3,
-    seed: int = 0,
     exact_assignment: bool = True,
 ) -> Solution:
     """Sweep (one depot) or balanced-assignment (otherwise) construction, then routing.
@@ -49,8 +46,6 @@ def solve_sweep(
         Starting angles tried, spread over one sector's width, among robots sharing a depot.
     passes
         Rounds of cutting, routing and re-estimating the cost of each task.
-    seed
-        Recorded in the solution; the construction itself is deterministic.
     exact_assignment
         Robots at several places: tasks go to groups by the exact capacitated assignment
         (up to ``_LSA_MAX_TASKS`` tasks); ``False``: greedily by cost, as beyond that size,
@@ -59,9 +54,8 @@ def solve_sweep(
     Returns
     -------
     Solution
-        The allocation of least makespan found, ``method="sweep"``.
+        The allocation of least makespan found (the construction is deterministic).
     """
-    t_start = time.perf_counter()
     router = get_router("numba") if router is None else router
     n, m = instance.num_tasks, instance.num_robots
     if n == 0:
@@ -77,9 +71,7 @@ def solve_sweep(
             routes = _sweep(instance, router, groups, group_of, rotations, passes)[2]
         else:
             routes = _multi(instance, router, groups, rotations, passes, exact_assignment)
-    return Solution(
-        instance, routes, method="sweep", runtime_s=time.perf_counter() - t_start, seed=seed
-    )
+    return Solution(instance, routes)
 
 
 def _initial_weights(tasks: np.ndarray, centre: np.ndarray, m: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import csv
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,28 +21,23 @@ from halo_vrp.bench.provenance import header
 from halo_vrp.bench.suites import SUITES, Setting
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
+from halo_vrp.methods import METHODS
+from halo_vrp.options import SolveOptions
 
 
 @dataclass(frozen=True)
 class MethodRow:
-    """A benchmarked configuration: a solve method, its budget and a polish after it.
+    """A benchmarked configuration: a solve method, its options, and a polish after it.
 
-    ``time_limit_s`` -1: the sweep's own time on the same instance, measured just before.
-    ``polish_s`` -1: ``polish_budget(n)``. A polish after a construction shows what each of
-    the two adds; ``anytime`` is the two in one budget.
+    ``at_sweep``: the budget (``time_limit``) is the sweep's own time on the same instance,
+    measured just before. ``polish_s`` -1: ``polish_budget(n)``. A polish after a construction
+    shows what each of the two adds; ``anytime`` is the two in one budget.
     """
 
     method: str
-    time_limit_s: float = 10.0
+    options: SolveOptions = SolveOptions()
+    at_sweep: bool = False
     polish_s: float = 0.0
-    turns: int | None = None  # None: the decoder's default
-    samples: int = 0
-    model: str = "default"
-    load_rounds: int | None = None  # None: the decoder's default
-
-
-# Methods that run within a wall budget; a run that is ``over_budget`` is flagged in the table.
-BUDGETED = ("anytime", "ortools", "lkh")
 
 
 def over_budget(runtime_s: float, budget_s: float) -> bool:
@@ -60,17 +55,17 @@ ROWS = {
     "sweep": MethodRow("sweep"),
     "sweep+polish": MethodRow("sweep", polish_s=-1.0),
     # the paper's network as published, decoded as published (no load feedback)
-    "halo-paper": MethodRow("halo", model="paper", turns=1, load_rounds=0),
-    "halo-greedy": MethodRow("halo", turns=1),
+    "halo-paper": MethodRow("halo", SolveOptions(model="paper", turns=1, load_rounds=0)),
+    "halo-greedy": MethodRow("halo", SolveOptions(turns=1)),
     "halo": MethodRow("halo"),
     "halo+polish": MethodRow("halo", polish_s=-1.0),
-    "anytime@sweep": MethodRow("anytime", time_limit_s=-1.0),
+    "anytime@sweep": MethodRow("anytime", at_sweep=True),
 }
 
 
 def method_row(name: str) -> MethodRow:
-    """The row ``name``: one of ``ROWS``, or ``anytime-<S>s``, ``ortools-<S>s``, ``lkh-<S>s``
-    for that method with a budget of ``S`` seconds (``anytime-0.05s``)."""
+    """The row ``name``: one of ``ROWS``, or ``<method>-<S>s`` for a method that runs within
+    a budget (``anytime-0.05s``, ``ortools-1s``) with a budget of ``S`` seconds."""
     if name in ROWS:
         return ROWS[name]
     method, _, budget = name.partition("-")
@@ -78,12 +73,13 @@ def method_row(name: str) -> MethodRow:
         seconds = float(budget.removesuffix("s")) if budget.endswith("s") else -1.0
     except ValueError:
         seconds = -1.0
-    if method not in BUDGETED or not 0 < seconds < float("inf"):
+    budgeted = [m for m, record in METHODS.items() if record.budgeted]
+    if method not in budgeted or not 0 < seconds < float("inf"):
         raise HaloError(
             f"unknown method row {name!r}; choose from {', '.join(ROWS)}, or "
-            "anytime-<S>s, ortools-<S>s, lkh-<S>s with a budget of S seconds"
+            f"{', '.join(f'{m}-<S>s' for m in budgeted)} with a budget of S seconds"
         )
-    return MethodRow(method, time_limit_s=seconds)
+    return MethodRow(method, SolveOptions(time_limit=seconds))
 
 
 DEFAULT_ROWS = (
@@ -125,6 +121,7 @@ def run_one(run: OfflineRun) -> dict:
     """Solve ``run`` and return its CSV row (``failed``: the error of a method that gave no
     solution, empty otherwise)."""
     from halo_vrp.baselines import polish
+    from halo_vrp.budget import Budget
     from halo_vrp.solve import solve, warm_up
 
     inst, row = run.instance, method_row(run.name)
@@ -142,27 +139,23 @@ def run_one(run: OfflineRun) -> dict:
         "failed": "",
     }
     try:
-        budget = solve(inst, "sweep").runtime_s if row.time_limit_s < 0 else row.time_limit_s
-        if row.method in BUDGETED:
-            record["budget_s"] = budget
-        sol = solve(
-            inst,
-            row.method,
-            time_limit_s=budget,
-            seed=run.seed,
-            turns=row.turns,
-            samples=row.samples,
-            model=row.model,
-            load_rounds=row.load_rounds,
-        )
+        options = replace(row.options, seed=run.seed)
+        if row.at_sweep:
+            options = replace(options, time_limit=solve(inst, "sweep").runtime_s)
+        if METHODS[row.method].budgeted:
+            record["budget_s"] = options.time_limit
+        result = solve(inst, row.method, options)
+        sol, seconds = result.solution, result.runtime_s
         if polish_s > 0:
             warm_up(inst, "anytime")  # the polish's kernels, loaded before its clock
-            sol = polish(sol, time_limit_s=polish_s, seed=run.seed)
+            tic = time.perf_counter()
+            sol = polish(sol, Budget.seconds(polish_s), seed=run.seed)
+            seconds += time.perf_counter() - tic
     except HaloError as exc:  # e.g. OR-Tools without a solution in time
         record["failed"] = str(exc)
     else:
         record["makespan"] = sol.makespan()
-        record["runtime_s"] = sol.runtime_s
+        record["runtime_s"] = seconds
         record["empty_routes"] = sum(len(r) == 0 for r in sol.routes)
     return record
 

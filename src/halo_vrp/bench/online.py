@@ -110,7 +110,7 @@ def plan_runs(
 def run_one(run: Run) -> dict:
     """Simulate ``run`` and return its CSV row."""
     from halo_vrp.online import SimConfig, get_policy, simulate
-    from halo_vrp.online.policies.oracle import oracle_result
+    from halo_vrp.online.oracle import oracle_result
 
     loss, crash = FAULTS[run.fault]
     config = SimConfig(
@@ -251,11 +251,28 @@ def markdown(
         f"{len(rows)} runs, {seeds} seeds per cell, {took}; the runs' own times sum to "
         f"{cpu:.1f} min. Cells: mean `completion_time / makespan` (makespan: every robot home, "
         "with the mission-complete beacon). Same scenarios in every column.",
+    ]
+    for section in (_table2, _replan_times, _time_spent, _tau_sweep, _faults, _oracle):
+        lines += section(rows, groups, policies)
+    return "\n".join(lines) + "\n"
+
+
+def _columns(first: str, policies: list[str]) -> list[str]:
+    """A table's head: the columns ``first`` (``|``-separated), then one per policy."""
+    fixed = first.count("|") + 1
+    return [
+        f"| {first} | " + " | ".join(policies) + " |",
+        "|---" * fixed + "|" + "---|" * len(policies),
+    ]
+
+
+def _table2(rows, groups, policies) -> list[str]:
+    """Table II's layout, with the beacon and without it."""
+    lines = [
         "",
         "## Table II layout (tau 0.05, r 0.3)",
         "",
-        "| robots | tasks | hidden | " + " | ".join(policies) + " |",
-        "|---|---|---|" + "---|" * len(policies),
+        *_columns("robots | tasks | hidden", policies),
     ]
     keys = sorted({k[1:4] for k in groups if k[0] == "table2"})
     for m, n, h in keys:
@@ -268,8 +285,7 @@ def markdown(
         "Every robot home by the local rule (module `halo_vrp.online.world`); "
         "`(k not home)`: runs that did not end so, left out of the mean.",
         "",
-        "| robots | tasks | hidden | " + " | ".join(policies) + " |",
-        "|---|---|---|" + "---|" * len(policies),
+        *_columns("robots | tasks | hidden", policies),
     ]
     for m, n, h in keys:
         cells = []
@@ -279,11 +295,12 @@ def markdown(
             flag = f" ({len(rs) - len(home)} not home)" if len(home) < len(rs) else ""
             cells.append(f"{np.mean(home):.3f}{flag}" if home else ("none home" if rs else ""))
         lines.append(f"| {m} | {n} | {h:g} | " + " | ".join(cells) + " |")
-    lines += ["", "## Replanning time per robot per replan, ms (mean / p95), Table II runs", ""]
-    lines += [
-        "| robots | tasks | " + " | ".join(policies) + " |",
-        "|---|---|" + "---|" * len(policies),
-    ]
+    return lines
+
+
+def _replan_times(rows, groups, policies) -> list[str]:
+    lines = ["", "## Replanning time per robot per replan, ms (mean / p95), Table II runs", ""]
+    lines += _columns("robots | tasks", policies)
     for m, n in sorted({k[1:3] for k in groups if k[0] == "table2"}):
         cells = []
         for p in policies:
@@ -299,12 +316,15 @@ def markdown(
                 else ""
             )
         lines.append(f"| {m} | {n} | " + " | ".join(cells) + " |")
-    lines += [
+    return lines
+
+
+def _time_spent(rows, groups, policies) -> list[str]:
+    lines = [
         "",
         "## Where the time goes: the runs' own seconds (one thread each), Table II runs",
         "",
-        "| robots | tasks | " + " | ".join(policies) + " |",
-        "|---|---|" + "---|" * len(policies),
+        *_columns("robots | tasks", policies),
     ]
     fleets = sorted({k[1:3] for k in groups if k[0] == "table2"})
     spent = defaultdict(float)
@@ -319,60 +339,68 @@ def markdown(
 
         label = "all | " if fleet is None else f"{fleet[0]} | {fleet[1]}"
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _tau_sweep(rows, groups, policies) -> list[str]:
     taus = sorted({k[4] for k in groups if k[0] == "tau"})
-    if taus:
-        tp = [p for p in policies if any(k[0] == "tau" and k[6] == p for k in groups)]
-        lines += ["", "## tau sweep (10 robots, 100 tasks, hidden 0, r 0.3)", ""]
-        lines += [
-            "| tau | mean radio neighbours | " + " | ".join(tp) + " |",
-            "|---|---|" + "---|" * len(tp),
-        ]
-        for tau in taus:
-            cells = [_cell(groups.get(("tau", 10, 100, 0.0, tau, "none", p), [])) for p in tp]
-            lines.append(f"| {tau:g} | {9 * math.pi * tau**2:.2f} | " + " | ".join(cells) + " |")
+    if not taus:
+        return []
+    tp = [p for p in policies if any(k[0] == "tau" and k[6] == p for k in groups)]
+    lines = ["", "## tau sweep (10 robots, 100 tasks, hidden 0, r 0.3)", ""]
+    lines += _columns("tau | mean radio neighbours", tp)
+    for tau in taus:
+        cells = [_cell(groups.get(("tau", 10, 100, 0.0, tau, "none", p), [])) for p in tp]
+        lines.append(f"| {tau:g} | {9 * math.pi * tau**2:.2f} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _faults(rows, groups, policies) -> list[str]:
     fl = [f for f in FAULTS if f == "none" or any(k[0] == "faults" and k[5] == f for k in groups)]
-    if len(fl) > 1:
-        fp = [p for p in policies if p != "oracle"]
-        lines += [
-            "",
-            "## Faults (10 robots, 100 tasks, hidden 0)",
-            "",
-            "Cells: completion / makespan (runs with every task done / runs).",
-            "",
-        ]
-        lines += ["| fault | " + " | ".join(fp) + " |", "|---|" + "---|" * len(fp)]
-        for f in fl:
-            cells = []
-            for p in fp:
-                rs = (
-                    groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
-                    if f == "none"
-                    else groups.get(("faults", 10, 100, 0.0, 0.05, f, p), [])
-                )
-                done = sum(r["tasks_completed"] == r["tasks"] for r in rs)
-                cells.append(f"{_cell(rs)} ({done}/{len(rs)})" if rs else "")
-            lines.append(f"| {f} | " + " | ".join(cells) + " |")
+    if len(fl) <= 1:
+        return []
+    fp = [p for p in policies if p != "oracle"]
+    lines = [
+        "",
+        "## Faults (10 robots, 100 tasks, hidden 0)",
+        "",
+        "Cells: completion / makespan (runs with every task done / runs).",
+        "",
+        *_columns("fault", fp),
+    ]
+    for f in fl:
+        cells = []
+        for p in fp:
+            rs = (
+                groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
+                if f == "none"
+                else groups.get(("faults", 10, 100, 0.0, 0.05, f, p), [])
+            )
+            done = sum(r["tasks_completed"] == r["tasks"] for r in rs)
+            cells.append(f"{_cell(rs)} ({done}/{len(rs)})" if rs else "")
+        lines.append(f"| {f} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _oracle(rows, groups, policies) -> list[str]:
     oracle = groups.get(("table2", 10, 100, 0.0, 0.05, "none", "oracle"))
-    if oracle:
-        om = _mean(oracle, "makespan")
-        lines += [
-            "",
-            f"## Against the oracle at (10, 100), hidden 0 (oracle makespan {om:.3f})",
-            "",
-        ]
-        lines += [
-            "| policy | completion / oracle | makespan / oracle | makespan hidden 50 % / 0 % |",
-            "|---|---|---|---|",
-        ]
-        for p in policies:
-            if p == "oracle":
-                continue
-            rs = groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
-            r50 = groups.get(("table2", 10, 100, 0.5, 0.05, "none", p), [])
-            if rs:
-                m0 = _mean(rs, "makespan")
-                h50 = f"{_mean(r50, 'makespan') / m0:.3f}" if r50 else ""
-                lines.append(
-                    f"| {p} | {_mean(rs, 'completion_time') / om:.3f} | {m0 / om:.3f} | {h50} |"
-                )
-    return "\n".join(lines) + "\n"
+    if not oracle:
+        return []
+    om = _mean(oracle, "makespan")
+    lines = ["", f"## Against the oracle at (10, 100), hidden 0 (oracle makespan {om:.3f})", ""]
+    lines += [
+        "| policy | completion / oracle | makespan / oracle | makespan hidden 50 % / 0 % |",
+        "|---|---|---|---|",
+    ]
+    for p in policies:
+        if p == "oracle":
+            continue
+        rs = groups.get(("table2", 10, 100, 0.0, 0.05, "none", p), [])
+        r50 = groups.get(("table2", 10, 100, 0.5, 0.05, "none", p), [])
+        if rs:
+            m0 = _mean(rs, "makespan")
+            h50 = f"{_mean(r50, 'makespan') / m0:.3f}" if r50 else ""
+            lines.append(
+                f"| {p} | {_mean(rs, 'completion_time') / om:.3f} | {m0 / om:.3f} | {h50} |"
+            )
+    return lines

@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from halo_vrp.errors import HaloError
 
 # a task's state in the world: not yet appeared, outstanding, done (robots see the last two)
 HIDDEN, ACTIVE, DONE = 0, 1, 2
 EPS = 1e-12  # tolerance on times and positions
+
+
+def _flag(default, kind: type, help: str):
+    """A field the command line sets, with its kind and help (``halo_vrp.cli.args``)."""
+    return field(default=default, metadata={"kind": kind, "help": help})
 
 
 @dataclass(frozen=True)
@@ -50,16 +55,16 @@ class SimConfig:
 
     num_robots: int
     num_tasks: int
-    hidden: float = 0.0
-    comm_radius: float = 0.05
-    obs_radius: float = 0.3
+    hidden: float = _flag(0.0, float, "share of the tasks hidden at the start, in [0, 1)")
+    comm_radius: float = _flag(0.05, float, "tau: robots closer than this hear each other")
+    obs_radius: float = _flag(0.3, float, "r: a robot sees the active tasks this close")
     dt: float = 0.01
-    message_loss: float = 0.0
-    crash_fraction: float = 0.0
+    message_loss: float = _flag(0.0, float, "chance that a message is lost, in [0, 1)")
+    crash_fraction: float = _flag(0.0, float, "share of the robots that crash, in [0, 1)")
     crash_time: float | None = None
     beacon: bool = True
     max_time: float = 100.0
-    seed: int = 0
+    seed: int = _flag(0, int, "seeds the depots, tasks, crashes and losses")
 
     def __post_init__(self) -> None:
         if self.num_robots < 1:

@@ -23,6 +23,7 @@ def plot_solution(
     ax: plt.Axes | None = None,
     title: bool = True,
     on_map: Map | None = None,
+    method: str = "",
 ) -> plt.Axes:
     """Draw each robot's closed route in its own colour, depots as red squares.
 
@@ -38,6 +39,8 @@ def plot_solution(
         The map the instance lies on: its obstacles are drawn and every leg follows the map's
         shortest path; without it legs are straight (and positions embedded from a matrix are
         only a picture of the costs).
+    method
+        What made the routes (``halo_vrp.solve.Result.method``), named in the title.
     """
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 6))
@@ -72,16 +75,19 @@ def plot_solution(
         )
     ax.scatter(*inst.depots.T, marker="s", s=60, c="red", zorder=4, label="depot")
     if title:
-        ax.set_title(f"{inst.name}: makespan {solution.makespan():.4f} ({solution.method})")
+        made = f" ({method})" if method else ""
+        ax.set_title(f"{inst.name}: makespan {solution.makespan():.4f}{made}")
     ax.set_aspect("equal")
     if inst.num_robots <= 12:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return ax
 
 
-def save_solution_plot(solution: Solution, path: str | Path, on_map: Map | None = None) -> None:
+def save_solution_plot(
+    solution: Solution, path: str | Path, on_map: Map | None = None, method: str = ""
+) -> None:
     """Write ``plot_solution`` to an image file and close the figure."""
     fig, ax = plt.subplots(figsize=(7.5, 6))
-    plot_solution(solution, ax=ax, on_map=on_map)
+    plot_solution(solution, ax=ax, on_map=on_map, method=method)
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)

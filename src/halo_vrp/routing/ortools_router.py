@@ -15,7 +15,7 @@ from halo_vrp.routing.batch import check_batch, path_lengths
 _RESOLUTION = 1e6
 
 
-def _solve_one(pts: np.ndarray, closed: bool, time_limit_s: float, gls: bool) -> np.ndarray:
+def _solve_one(pts: np.ndarray, closed: bool, time_limit: float, gls: bool) -> np.ndarray:
     """Order of the tasks ``pts[1:-1]`` (shape ``(c + 2, 2)`` with start and end rows).
 
     A closed tour uses one depot node for start and end; an open path gets both.
@@ -38,7 +38,7 @@ def _solve_one(pts: np.ndarray, closed: bool, time_limit_s: float, gls: bool) ->
         params.local_search_metaheuristic = (
             routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
         )
-        params.time_limit.FromMilliseconds(max(1, int(round(time_limit_s * 1000))))
+        params.time_limit.FromMilliseconds(max(1, int(round(time_limit * 1000))))
     else:
         params.local_search_metaheuristic = (
             routing_enums_pb2.LocalSearchMetaheuristic.GREEDY_DESCENT
@@ -60,19 +60,19 @@ class ORToolsRouter:
 
     Parameters
     ----------
-    time_limit_s
+    time_limit
         Seconds of guided local search per problem (unused without it).
     guided_local_search
         ``False``: path-cheapest-arc construction and plain descent to a local optimum, fast.
     """
 
-    time_limit_s: float = 1.0
+    time_limit: float = 1.0
     guided_local_search: bool = True
     name: ClassVar[str] = "ortools"
 
     def __post_init__(self) -> None:
-        if self.time_limit_s <= 0:
-            raise HaloError(f"time_limit_s must be positive, got {self.time_limit_s}")
+        if self.time_limit <= 0:
+            raise HaloError(f"time_limit must be positive, got {self.time_limit}")
 
     def route(
         self, starts: np.ndarray, ends: np.ndarray, tasks: np.ndarray, counts: np.ndarray
@@ -90,5 +90,5 @@ class ORToolsRouter:
                 continue
             pts = np.concatenate([starts[g][None], tasks[g, :c], ends[g][None]])
             closed = bool(np.array_equal(starts[g], ends[g]))
-            order[g, :c] = _solve_one(pts, closed, self.time_limit_s, self.guided_local_search)
+            order[g, :c] = _solve_one(pts, closed, self.time_limit, self.guided_local_search)
         return order, path_lengths(starts, ends, tasks, counts, order)

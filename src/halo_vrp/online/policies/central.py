@@ -25,8 +25,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from halo_vrp.baselines.insertion import complete_routes
 from halo_vrp.baselines.ortools_minmax import ortools_routes
-from halo_vrp.baselines.polish import complete_routes
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
 from halo_vrp.online.contract import Policy, RobotView
@@ -50,7 +50,7 @@ class OrtoolsRH(Policy):
 
     Parameters
     ----------
-    time_limit_s
+    time_limit
         OR-Tools' wall-time limit per solve.
     solution_limit
         Optional cap on the solutions OR-Tools' search visits; with it (and a time limit that is
@@ -74,7 +74,7 @@ class OrtoolsRH(Policy):
         Steps where the robots called differed from those the solve left free.
     """
 
-    time_limit_s: float = 0.2
+    time_limit: float = 0.2
     solution_limit: int | None = None
     span_coefficient: int = 100
     warm_start: bool = True
@@ -92,8 +92,8 @@ class OrtoolsRH(Policy):
     central: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
-        if not self.time_limit_s > 0:
-            raise HaloError(f"time limit must be positive, got {self.time_limit_s}")
+        if not self.time_limit > 0:
+            raise HaloError(f"time limit must be positive, got {self.time_limit}")
         if self.solution_limit is not None and self.solution_limit < 1:
             raise HaloError(f"solution limit must be at least 1, got {self.solution_limit}")
 
@@ -177,7 +177,7 @@ class OrtoolsRH(Policy):
             initial = complete_routes(inst, initial, keep=set(locks))
         self.solves += 1
         routes = ortools_routes(
-            inst, self.time_limit_s, self.solution_limit, self.span_coefficient, locks, False,
+            inst, self.time_limit, self.solution_limit, self.span_coefficient, locks, False,
             initial,
         )  # fmt: skip
         if routes is None:
@@ -249,6 +249,7 @@ class PolishRH(OrtoolsRH):
 
     def solve(self, task_ids, task_positions, robots, positions, depots, fixed, plans):
         from halo_vrp.baselines.polish import polish, short_ruin_size
+        from halo_vrp.budget import Budget
         from halo_vrp.solution import Solution
 
         inst = Instance(task_positions, depots, len(robots), starts=positions, name="polish-rh")
@@ -266,12 +267,8 @@ class PolishRH(OrtoolsRH):
             back[rest] = np.arange(len(rest))
             start = Solution(sub, [back[routes[i]] for i in free])
             self.solves += 1
-            better = polish(
-                start,
-                time_limit_s=None,
-                max_iterations=self.iterations,
-                max_removed=short_ruin_size(sub.num_tasks),
-            )
+            steps = Budget.steps(self.iterations)
+            better = polish(start, steps, max_removed=short_ruin_size(sub.num_tasks))
             for i, route in zip(free, better.routes, strict=True):
                 routes[i] = rest[route]
         return {int(r): task_ids[route] for r, route in zip(robots, routes, strict=True)}

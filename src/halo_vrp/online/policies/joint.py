@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from halo_vrp.baselines.polish import complete_routes, polish, short_ruin_size
+from halo_vrp.baselines.insertion import complete_routes
+from halo_vrp.baselines.polish import polish, short_ruin_size
+from halo_vrp.budget import Budget
 from halo_vrp.instance import Instance
 from halo_vrp.solution import Solution
 
@@ -58,7 +60,6 @@ def joint_routes(
     routes = complete_routes(inst, initial)
     if iterations > 0 and len(starts) > 1:
         short = short_ruin_size(len(tasks))
-        routes = polish(
-            Solution(inst, routes), None, seed=0, max_iterations=iterations, max_removed=short
-        ).routes
+        start = Solution(inst, routes)
+        routes = polish(start, Budget.steps(iterations), max_removed=short).routes
     return routes

@@ -105,8 +105,9 @@ def _prior(
     depots_bytes: bytes, m: int, num_tasks: int, method: str, iterations: int
 ) -> RosterPrior:
     from halo_vrp.baselines.polish import polish, short_ruin_size
+    from halo_vrp.baselines.sweep import solve_sweep
+    from halo_vrp.budget import Budget
     from halo_vrp.instance import Instance
-    from halo_vrp.solve import METHODS, SolveOptions
 
     depots = np.frombuffer(depots_bytes, dtype=np.float64).reshape(m, 2)
     side = grid_side(m)
@@ -120,14 +121,10 @@ def _prior(
         weights = "default" if method == "halo" else method
         solution = allocate(load_network(weights), instance, turns=1, load_rounds=0)
     else:
-        solution = METHODS["sweep"](instance, SolveOptions())
+        solution = solve_sweep(instance)
     if iterations > 0:
-        solution = polish(
-            solution,
-            time_limit_s=None,
-            max_iterations=iterations,
-            max_removed=short_ruin_size(len(grid)),
-        )
+        short = short_ruin_size(len(grid))
+        solution = polish(solution, Budget.steps(iterations), max_removed=short)
     labels = np.full(len(grid), -1, dtype=np.int64)
     for i, route in enumerate(solution.routes):
         labels[np.asarray(route, dtype=np.int64)] = i

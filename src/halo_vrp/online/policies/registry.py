@@ -25,7 +25,7 @@ class PolicyEntry:
         One line for help texts and the docs.
     make
         Builds the policy with its shipped settings; ``None`` for a reference that is not a
-        policy (the offline oracle, ``halo_vrp.online.policies.oracle.oracle_result``).
+        policy (the offline oracle, ``halo_vrp.online.oracle.oracle_result``).
     in_default_bench
         Whether ``halo bench online`` runs it unless told otherwise (slow ones are opt-in).
     """
@@ -36,13 +36,19 @@ class PolicyEntry:
     in_default_bench: bool = True
 
 
-def _halo(**kw) -> Callable[[], Policy]:
+def _roster(**kw) -> Callable[[], Policy]:
     def make() -> Policy:
-        from halo_vrp.online.policies.halo import HaloOnline
+        from halo_vrp.online.policies.roster import Roster
 
-        return HaloOnline(**kw)
+        return Roster(**kw)
 
     return make
+
+
+def _halo_local() -> Policy:
+    from halo_vrp.online.policies.halo_local import HaloLocal
+
+    return HaloLocal()
 
 
 def _own_route() -> Policy:
@@ -80,17 +86,17 @@ ENTRIES = (
     PolicyEntry(
         "halo",
         "roster with the roster prior built by the network",
-        _halo(),
+        _roster(prior="halo"),
     ),
     PolicyEntry(
         "roster",
         "the default: the sweep-built roster prior, joint plans among robots that know alike",
-        _halo(prior="sweep"),
+        _roster(),
     ),
     PolicyEntry(
         "halo-local",
         "the network on each robot's local subgraph, with silent nodes",
-        _halo(prior=None),
+        _halo_local,
     ),  # fmt: skip
     PolicyEntry("own-route", "every robot routes every outstanding task it knows", _own_route),
     PolicyEntry("greedy", "every robot chains the nearest known outstanding tasks", _greedy),
@@ -107,6 +113,7 @@ ENTRIES = (
     PolicyEntry("oracle", "reference: every task known at the start, solved offline", None),
 )
 REGISTRY: dict[str, PolicyEntry] = {e.name: e for e in ENTRIES}
+DEFAULT_POLICY = "roster"  # what halo simulate and halo mission run unless told otherwise
 # every name the command line and the bench accept, the oracle included, in column order
 NAMES: tuple[str, ...] = tuple(REGISTRY)
 BENCH_DEFAULT: tuple[str, ...] = tuple(e.name for e in ENTRIES if e.in_default_bench)
@@ -116,7 +123,7 @@ def get_policy(name: str) -> Policy:
     """A new policy registered as ``name``, with its shipped settings.
 
     Raises ``HaloError`` for an unknown name and for ``"oracle"``, a
-    reference rather than a policy (``halo_vrp.online.policies.oracle.oracle_result``).
+    reference rather than a policy (``halo_vrp.online.oracle.oracle_result``).
     """
     entry = REGISTRY.get(name)
     if entry is None:

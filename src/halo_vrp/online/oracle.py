@@ -9,6 +9,7 @@ central planner achieves with the project's best offline solver, not a proven bo
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +20,6 @@ from halo_vrp.online.config import SimConfig
 from halo_vrp.online.result import SimResult, Trace
 from halo_vrp.online.world.scenario import Scenario
 from halo_vrp.solution import Solution
-
-ORACLE_METHODS = ("best", "halo", "sweep", "ortools", "lkh")
 
 
 @dataclass(frozen=True)
@@ -45,35 +44,40 @@ def oracle_solve(
     method: str = "best",
     polish_s: float = 1.0,
     scenario: Scenario | None = None,
-) -> tuple[Solution, float]:
-    """Solve the oracle instance offline; the solution and the total solve time in seconds.
+) -> tuple[Solution, str, float]:
+    """Solve the oracle instance offline: the solution, what made it, and the total solve time
+    in seconds.
 
     ``method="best"`` runs ``sweep`` + polish and ``halo`` (greedy and 8 samples, the best) +
     polish through ``halo_vrp.solve.solve`` and keeps the smaller makespan (sweep on a
-    tie); its ``method`` says which. Any other name is one ``halo_vrp.solve.solve`` method
-    (``halo`` then uses 8 samples too). Solve times exclude model loading and numba's one-off
-    compilation, as ``halo_vrp.solve.solve`` reports them.
+    tie). Any other name is one method of ``halo_vrp.methods.METHODS`` (``halo`` then uses 8
+    samples too). Solve times exclude model loading and numba's one-off compilation, as
+    ``halo_vrp.solve.solve`` reports them.
     """
-    from halo_vrp.baselines import polish
+    from halo_vrp.baselines.polish import polish
+    from halo_vrp.budget import Budget
+    from halo_vrp.methods import METHODS
     from halo_vrp.solve import solve, warm_up
 
-    if method not in ORACLE_METHODS:
-        raise HaloError(
-            f"unknown oracle method {method!r}; choose from {', '.join(ORACLE_METHODS)}"
-        )
+    if method != "best" and method not in METHODS:
+        choices = ", ".join(["best", *METHODS])
+        raise HaloError(f"unknown oracle method {method!r}; choose from {choices}")
     inst = oracle_instance(config, scenario)
     names = ["sweep", "halo"] if method == "best" else [method]
     best, total = None, 0.0
     for name in names:
         extra = {"turns": 1, "samples": 8} if name == "halo" else {}
-        sol = solve(inst, name, seed=config.seed, **extra)
+        result = solve(inst, name, seed=config.seed, **extra)
+        sol, made, seconds = result.solution, result.method, result.runtime_s
         if polish_s > 0:
             warm_up(inst, "anytime")  # the polish's kernels, loaded before its clock
-            sol = polish(sol, time_limit_s=polish_s, seed=config.seed)
-        total += sol.runtime_s
-        if best is None or sol.makespan() < best.makespan():
-            best = sol
-    return best, total
+            tic = time.perf_counter()
+            sol = polish(sol, Budget.seconds(polish_s), seed=config.seed)
+            made, seconds = f"{made}+polish", seconds + time.perf_counter() - tic
+        total += seconds
+        if best is None or sol.makespan() < best[0].makespan():
+            best = (sol, made)
+    return *best, total
 
 
 def oracle_result(
@@ -101,7 +105,7 @@ def oracle_result(
     depot, one waypoint) and the completions sorted by time.
     """
     scenario = Scenario.sample(config)
-    sol, seconds = oracle_solve(config, method, polish_s, scenario)
+    sol, made, seconds = oracle_solve(config, method, polish_s, scenario)
     inst = sol.instance
     starts, ends = inst.robot_starts, inst.robot_depots
     m = inst.num_robots
@@ -145,5 +149,5 @@ def oracle_result(
         targets_taken_by_others=0,
         distance=lengths,
         trace=Trace(scenario.tasks, scenario.depots, waypoints, completions) if trace else None,
-        method=sol.method,
+        method=made,
     )
