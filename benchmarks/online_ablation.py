@@ -3,9 +3,9 @@ zeroed, and with the sweep's prior, beside the central references, on the same s
 
 Run ``python benchmarks/online_ablation.py [--seeds 20] [--large-seeds 5] [--jobs 2] [--quick]``;
 it writes ``benchmarks/results/online_ablation/ablation.{md,csv}``. Rows, every one on the
-scenarios of the same seeds (``tau`` 0.05, ``r`` 0.3; 10 robots and 100 tasks at hidden 0 and
-0.5, 100 robots and 1,000 tasks at hidden 0, where the central ``polish-rh`` is left out: it
-takes minutes a run there):
+scenarios of the same seeds (``comm_radius`` 0.05, ``obs_radius`` 0.3; 10 robots and 100 tasks
+at hidden 0 and 0.5, 100 robots and 1,000 tasks at hidden 0, where the central ``polish-rh`` is
+left out: it takes minutes a run there):
 
 - ``halo``: the roster prior built by the shipped ``default`` network (greedy, then the prior's
   fixed polish), joint plans among robots that know alike;
@@ -99,8 +99,8 @@ def main() -> None:
         "",
         *header(command),
         "",
-        "`tau` 0.05, `r` 0.3. Cells: mean completion time / makespan; then each over"
-        " `polish-rh`'s, or at 100 robots over the oracle's.",
+        "`comm_radius` 0.05, `obs_radius` 0.3. Cells: mean completion time / makespan; then each"
+        " over `polish-rh`'s, or at 100 robots over the oracle's.",
         "",
         "| robots | tasks | hidden | seeds | " + " | ".join(ROWS) + " |",
         "|---|---|---|---|" + "---|" * len(ROWS),

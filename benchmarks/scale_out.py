@@ -225,7 +225,7 @@ def _killer(stop: threading.Event, killed: list, after: float) -> None:
 
 
 def online(tmp: Path, seeds: int) -> list[str]:
-    args = [*HALO, "bench", "online", "--fleets", "10x100", "--seeds", str(seeds), "--no-tau"]
+    args = [*HALO, "bench", "online", "--fleets", "10x100", "--seeds", str(seeds), "--no-radio"]
     args += ["--no-faults", "--policies", POLICIES]
     ray = ["--engine", "ray", "--address", ADDRESS]
     busy = _busy()
@@ -250,7 +250,7 @@ def online(tmp: Path, seeds: int) -> list[str]:
     lines = [
         "## Online bench: the (10, 100) Table II cell on the local pool and on Ray",
         "",
-        f"`halo bench online --fleets 10x100 --seeds {seeds} --no-tau --no-faults --policies "
+        f"`halo bench online --fleets 10x100 --seeds {seeds} --no-radio --no-faults --policies "
         f"{POLICIES}`, with `--jobs 2` (local pool) or `--engine ray --address {ADDRESS}` (two "
         "raylets of one CPU each on this machine); the third run had one Ray worker killed "
         "(SIGKILL) while it ran a task, 5 s in. Rows compared on every column but the times "

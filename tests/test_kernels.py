@@ -87,7 +87,7 @@ def test_a_robot_process_never_loads_numba():
     code = (
         "from halo_vrp.online.runtime import robot_node\n"
         "from halo_vrp.online.policies.registry import get_policy\n"
-        "from halo_vrp.online.robot.robots import warm_up\n"
+        "from halo_vrp.online.robot.warm import warm_up\n"
         "for name in ('own-route', 'greedy', 'cbba'):\n"
         "    warm_up(get_policy(name))\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "

@@ -24,7 +24,7 @@ from halo_vrp.solution import Solution
 
 # The compiled searches run in slices of a 50th of the budget between readings of the clock,
 # and no slice is shorter than this: a call costs about 30 us, and thinner slices lost more to
-# the calls than a late stop costs (docs/design.md, "The polish's time slices").
+# the calls than a late stop costs (docs/design.md, "The polish keeps to its budget").
 MIN_SLICE_S = 1e-3
 
 

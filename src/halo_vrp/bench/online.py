@@ -1,4 +1,4 @@
-"""``halo bench online``: the paper's Table II layout, a ``tau`` sweep and a fault report.
+"""``halo bench online``: the paper's Table II layout, a radio sweep and a fault report.
 
 Every policy runs on the same scenarios (a scenario is fixed by fleet, task count, hidden share
 and seed; the radii and faults do not change its draws), so columns compare side by side.
@@ -8,8 +8,8 @@ robot per replan and only comparable within one bench run.
 
 Tables (means over seeds; ``completion / makespan`` per cell):
 
-- ``table2``: fleets x hidden share at ``tau = 0.05``, ``r = 0.3``;
-- ``tau``: (10, 100), hidden 0, ``tau`` across the connectivity threshold;
+- ``table2``: fleets x hidden share at ``comm_radius = 0.05``, ``obs_radius = 0.3``;
+- ``radio``: (10, 100), hidden 0, ``comm_radius`` across the connectivity threshold;
 - ``faults``: (10, 100), hidden 0: none, 30 % message loss, 20 % robots crashing, both.
 """
 
@@ -36,7 +36,7 @@ HIDDEN = (0.0, 0.25, 0.5)
 # every name the tables know, in column order, and those the bench runs unless told
 POLICIES = NAMES
 DEFAULT_POLICIES = BENCH_DEFAULT
-TAUS = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+COMM_RADII = (0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 FAULTS = {"none": (0.0, 0.0), "loss 30%": (0.3, 0.0), "crash 20%": (0.0, 0.2), "both": (0.3, 0.2)}
 # The central OR-Tools receding horizon re-solves at every completion with a 0.2 s limit: about
 # 30 s per (10, 100) run, and at 500 tasks and more its first solution does not come in time.
@@ -64,7 +64,7 @@ class Run:
     robots: int
     tasks: int
     hidden: float
-    tau: float
+    comm_radius: float
     fault: str
     policy: str
     seed: int
@@ -75,11 +75,11 @@ def plan_runs(
     policies=DEFAULT_POLICIES,
     fleets=FLEETS,
     hidden=HIDDEN,
-    taus=TAUS,
+    comm_radii=COMM_RADII,
     faults=tuple(FAULTS),
-    tau_policies=("roster", "halo", "halo-local", "own-route", "cbba"),
+    radio_policies=("roster", "halo", "halo-local", "own-route", "cbba"),
 ) -> list[Run]:
-    """Every run of the three tables; the ``tau`` and fault tables use (10, 100), hidden 0."""
+    """Every run of the three tables; the radio and fault tables use (10, 100), hidden 0."""
     runs = [
         Run("table2", m, n, h, 0.05, "none", p, s)
         for m, n in fleets
@@ -89,10 +89,10 @@ def plan_runs(
         for s in range(seeds)
     ]
     runs += [
-        Run("tau", 10, 100, 0.0, tau, "none", p, s)
-        for tau in taus
+        Run("radio", 10, 100, 0.0, radius, "none", p, s)
+        for radius in comm_radii
         for p in policies
-        if p in tau_policies
+        if p in radio_policies
         for s in range(seeds)
     ]
     runs += [
@@ -117,7 +117,7 @@ def run_one(run: Run) -> dict:
         run.robots,
         run.tasks,
         hidden=run.hidden,
-        comm_radius=run.tau,
+        comm_radius=run.comm_radius,
         message_loss=loss,
         crash_fraction=crash,
         seed=run.seed,
@@ -196,7 +196,17 @@ def bench_online(
     wall = time.perf_counter() - start
     rows.sort(
         key=lambda r: tuple(
-            r[k] for k in ("table", "robots", "tasks", "hidden", "tau", "fault", "policy", "seed")
+            r[k]
+            for k in (
+                "table",
+                "robots",
+                "tasks",
+                "hidden",
+                "comm_radius",
+                "fault",
+                "policy",
+                "seed",
+            )
         )
     )
     with (out / "online.csv").open("w", newline="") as f:
@@ -234,7 +244,15 @@ def markdown(
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         groups[
-            (r["table"], r["robots"], r["tasks"], r["hidden"], r["tau"], r["fault"], r["policy"])
+            (
+                r["table"],
+                r["robots"],
+                r["tasks"],
+                r["hidden"],
+                r["comm_radius"],
+                r["fault"],
+                r["policy"],
+            )
         ].append(r)
     policies = [p for p in POLICIES if any(r["policy"] == p for r in rows)]
     seeds = max(len(v) for v in groups.values())
@@ -252,7 +270,7 @@ def markdown(
         f"{cpu:.1f} min. Cells: mean `completion_time / makespan` (makespan: every robot home, "
         "with the mission-complete beacon). Same scenarios in every column.",
     ]
-    for section in (_table2, _replan_times, _time_spent, _tau_sweep, _faults, _oracle):
+    for section in (_table2, _replan_times, _time_spent, _radio_sweep, _faults, _oracle):
         lines += section(rows, groups, policies)
     return "\n".join(lines) + "\n"
 
@@ -270,7 +288,7 @@ def _table2(rows, groups, policies) -> list[str]:
     """Table II's layout, with the beacon and without it."""
     lines = [
         "",
-        "## Table II layout (tau 0.05, r 0.3)",
+        "## Table II layout (comm_radius 0.05, obs_radius 0.3)",
         "",
         *_columns("robots | tasks | hidden", policies),
     ]
@@ -342,16 +360,16 @@ def _time_spent(rows, groups, policies) -> list[str]:
     return lines
 
 
-def _tau_sweep(rows, groups, policies) -> list[str]:
-    taus = sorted({k[4] for k in groups if k[0] == "tau"})
-    if not taus:
+def _radio_sweep(rows, groups, policies) -> list[str]:
+    radii = sorted({k[4] for k in groups if k[0] == "radio"})
+    if not radii:
         return []
-    tp = [p for p in policies if any(k[0] == "tau" and k[6] == p for k in groups)]
-    lines = ["", "## tau sweep (10 robots, 100 tasks, hidden 0, r 0.3)", ""]
-    lines += _columns("tau | mean radio neighbours", tp)
-    for tau in taus:
-        cells = [_cell(groups.get(("tau", 10, 100, 0.0, tau, "none", p), [])) for p in tp]
-        lines.append(f"| {tau:g} | {9 * math.pi * tau**2:.2f} | " + " | ".join(cells) + " |")
+    tp = [p for p in policies if any(k[0] == "radio" and k[6] == p for k in groups)]
+    lines = ["", "## Radio sweep (10 robots, 100 tasks, hidden 0, obs_radius 0.3)", ""]
+    lines += _columns("comm_radius | mean radio neighbours", tp)
+    for c in radii:
+        cells = [_cell(groups.get(("radio", 10, 100, 0.0, c, "none", p), [])) for p in tp]
+        lines.append(f"| {c:g} | {9 * math.pi * c**2:.2f} | " + " | ".join(cells) + " |")
     return lines
 
 

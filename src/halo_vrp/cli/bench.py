@@ -28,12 +28,12 @@ def add_commands(sub) -> None:
     )
     engine_options(b, "<suite>.partial.csv")
     b.set_defaults(func=_cmd_bench_offline)
-    b = bench.add_parser("online", help="Table II layout, tau sweep and faults, every policy")
+    b = bench.add_parser("online", help="Table II layout, radio sweep and faults, every policy")
     b.add_argument("--seeds", type=positive_int, default=20)
     b.add_argument("--policies", help="comma-separated (default: all but polish-rh)")
     b.add_argument("--fleets", help="comma-separated MxN, e.g. 10x100,100x1000 (default: all)")
     b.add_argument("--jobs", type=positive_int, help="worker processes (default: 2)")
-    b.add_argument("--no-tau", action="store_true", help="skip the tau sweep")
+    b.add_argument("--no-radio", action="store_true", help="skip the radio sweep")
     b.add_argument("--no-faults", action="store_true", help="skip the fault report")
     b.add_argument("--output-dir", default="bench_online")
     engine_options(b, "online.partial.csv")
@@ -82,8 +82,8 @@ def _cmd_bench_online(args: argparse.Namespace) -> None:
         plan["fleets"] = fleets
     else:
         plan["fleets"] = FLEETS
-    if args.no_tau:
-        plan["taus"] = ()
+    if args.no_radio:
+        plan["comm_radii"] = ()
     if args.no_faults:
         plan["faults"] = ()
     bench_online(

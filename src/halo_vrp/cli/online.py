@@ -216,13 +216,13 @@ def _run_summary(result, config) -> str:
          "every robot home by its own rule, with no beacon (it must know the mission over)"),
         ("tasks_completed", f"{result.tasks_completed} of {result.tasks_total}", ""),
         ("messages", f"{result.messages} sent, {result.messages_delivered} delivered",
-         f"between robots within tau = {config.comm_radius:g}"),
+         f"between robots within comm_radius = {config.comm_radius:g}"),
         ("replan_ms_mean", f"{result.replan_ms_mean:.3f}", "milliseconds per replan, per robot"),
     ]  # fmt: skip
     lines = [f"{key:>16}: {value:<22} {what}".rstrip() for key, value, what in rows]
     if result.messages == 0 and config.num_robots > 1:
         lines.append(
-            f"warning: no two robots came within tau = {config.comm_radius:g} of each other: "
-            "no message was sent and every robot planned alone"
+            f"warning: no two robots came within comm_radius = {config.comm_radius:g} of each "
+            "other: no message was sent and every robot planned alone"
         )
     return "\n".join(lines)

@@ -55,9 +55,9 @@ def _cmd_train(args: argparse.Namespace) -> None:
     make = TrainConfig.quick if args.quick else TrainConfig.named
     config = make(args.config, **overrides)
     # under torchrun: one rank of a data-parallel run (rank 0 shows progress and prints)
-    with process_group(args.device) as world:
+    with process_group(args.device) as place:
         final = train(
             config, Path(args.output_dir), resume=args.resume, progress=True, device=args.device
         )
-        if world.is_main:
+        if place.is_main:
             print(f"weights: {final}")

@@ -31,7 +31,7 @@ _EXPORTS = {
     "Trace": "halo_vrp.online.result",
     "Scenario": "halo_vrp.online.world.scenario",
     "simulate": "halo_vrp.online.simulator",
-    "World": "halo_vrp.online.world.mission",
+    "World": "halo_vrp.online.world.truth",
 }
 __all__ = sorted(_EXPORTS)
 

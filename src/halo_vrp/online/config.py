@@ -29,9 +29,9 @@ class SimConfig:
         Share ``h`` in ``[0, 1)`` of tasks hidden at the start; ``N - round((1 - h) N)`` of them
         appear, one per completion, at pre-sampled uniform locations.
     comm_radius
-        ``tau``: robots closer than this exchange messages.
+        Robots closer than this exchange messages (the paper's ``tau``).
     obs_radius
-        ``r``: a robot sees the active tasks within this distance.
+        A robot sees the active tasks within this distance (the paper's ``r``).
     dt
         Time step. Motion inside a step is continuous, so completion times are exact; only
         sensing, messages and replanning happen on the step grid.
@@ -56,8 +56,8 @@ class SimConfig:
     num_robots: int
     num_tasks: int
     hidden: float = _flag(0.0, float, "share of the tasks hidden at the start, in [0, 1)")
-    comm_radius: float = _flag(0.05, float, "tau: robots closer than this hear each other")
-    obs_radius: float = _flag(0.3, float, "r: a robot sees the active tasks this close")
+    comm_radius: float = _flag(0.05, float, "robots closer than this hear each other")
+    obs_radius: float = _flag(0.3, float, "a robot sees the active tasks this close")
     dt: float = 0.01
     message_loss: float = _flag(0.0, float, "chance that a message is lost, in [0, 1)")
     crash_fraction: float = _flag(0.0, float, "share of the robots that crash, in [0, 1)")

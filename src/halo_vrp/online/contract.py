@@ -47,10 +47,10 @@ class RobotView:
         ascending; filled only for a policy whose ``Policy.uses_silent`` is true, else empty.
     silent_positions, silent_depots
         Shape ``(s, 2)``: where those robots are, and their depots. A robot's depot is its
-        published home: the fleet's roster is known before the mission.
+        published home: the fleet's depots are known before the mission.
     obs_radius, comm_radius
-        ``r`` and ``tau`` of the mission.
-    roster
+        ``obs_radius`` and ``comm_radius`` of the mission.
+    fleet_depots
         Shape ``(M, 2)``: every robot's depot (published before the mission).
     num_tasks
         ``N`` of the mission.
@@ -86,7 +86,7 @@ class RobotView:
     silent_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     obs_radius: float = math.inf
     comm_radius: float = math.inf
-    roster: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    fleet_depots: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     num_tasks: int = 0
     crashed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     claims: np.ndarray | None = None
@@ -96,7 +96,7 @@ class RobotView:
 
 @dataclass(frozen=True)
 class StandingOrders:
-    """What a policy fixes for the whole fleet before the mission, from the roster alone.
+    """What a policy fixes for the whole fleet before the mission, from the fleet's depots alone.
 
     Attributes
     ----------
@@ -167,7 +167,7 @@ class Policy:
         """Called before the run, so loading weights or compiling is not timed as replanning."""
 
     def standing_orders(
-        self, roster: np.ndarray, cell_centres: np.ndarray, num_tasks: int
+        self, fleet_depots: np.ndarray, cell_centres: np.ndarray, num_tasks: int
     ) -> StandingOrders | None:
         """What the policy fixes for the fleet before the mission, or ``None`` (the default).
 

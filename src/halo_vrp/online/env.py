@@ -254,7 +254,7 @@ def _pad(mask: np.ndarray, rows: int, cols: int) -> np.ndarray:
 
 
 def _adjacency(
-    robots: np.ndarray, tasks: np.ndarray, tau: float, r: float, k: int
+    robots: np.ndarray, tasks: np.ndarray, comm_radius: float, obs_radius: float, k: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The radio, sight and task-graph masks of one unpadded observation, in numpy.
 
@@ -272,12 +272,13 @@ def _adjacency(
     Returns
     -------
     robot_robot, task_robot, task_task
-        Shapes ``(m, m)``, ``(m, n)``, ``(n, n)``, bool: ``|l_i - l_u| < tau`` for ``i != u``;
-        ``|l_i - t_j| < r``; ``u`` among the ``min(k, n - 1)`` nearest other tasks of ``j``.
+        Shapes ``(m, m)``, ``(m, n)``, ``(n, n)``, bool: ``|l_i - l_u| < comm_radius`` for ``i !=
+        u``; ``|l_i - t_j| < obs_radius``; ``u`` among the ``min(k, n - 1)`` nearest other tasks of
+        ``j``.
     """
-    robot_robot = np.hypot(*(robots[:, None] - robots[None]).transpose(2, 0, 1)) < tau
+    robot_robot = np.hypot(*(robots[:, None] - robots[None]).transpose(2, 0, 1)) < comm_radius
     np.fill_diagonal(robot_robot, False)
-    task_robot = np.hypot(*(robots[:, None] - tasks[None]).transpose(2, 0, 1)) < r
+    task_robot = np.hypot(*(robots[:, None] - tasks[None]).transpose(2, 0, 1)) < obs_radius
     n = len(tasks)
     task_task = np.zeros((n, n), dtype=bool)
     kk = min(k, n - 1)

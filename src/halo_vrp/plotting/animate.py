@@ -3,8 +3,8 @@
 Each frame shows, at one moment ``t``:
 
 - every robot (a disc in its own colour) at its place interpolated from its waypoints, with its
-  observation circle (radius ``r``, dashed) and its communication disc (radius ``tau``, shaded);
-  a crashed robot is a black cross with neither;
+  observation circle (radius ``obs_radius``, dashed) and its communication disc (radius
+  ``comm_radius``, shaded); a crashed robot is a black cross with neither;
 - a faint trail of where each robot has been;
 - the depots (squares in the robot's colour);
 - the tasks, by state: not yet appeared (hollow, light), appeared but known to no robot (grey),

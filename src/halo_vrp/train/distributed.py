@@ -30,7 +30,7 @@ def default_device() -> str:
 
 
 @dataclass(frozen=True)
-class World:
+class Place:
     """This process's place in the run: ``rank`` of ``size`` processes, computing on
     ``device`` (``cpu`` or ``cuda:<local rank>``)."""
 
@@ -99,31 +99,31 @@ class World:
             tdist.barrier()
 
 
-def current_world(device: str | None = None) -> World:
-    """The ``World`` of the initialised process group (one process when there is none)."""
+def current_place(device: str | None = None) -> Place:
+    """The ``Place`` of the initialised process group (one process when there is none)."""
     device = device or default_device()
     if device not in DEVICES:
         raise HaloError(f"unknown device {device!r}; choose from {DEVICES}")
     if device == "cuda" and not torch.cuda.is_available():
         raise HaloError("--device cuda: no CUDA device is visible (this torch build or machine)")
     if not (tdist.is_available() and tdist.is_initialized()):
-        return World(device="cuda:0" if device == "cuda" else "cpu")
+        return Place(device="cuda:0" if device == "cuda" else "cpu")
     rank, size = tdist.get_rank(), tdist.get_world_size()
     if device == "cuda":
         local = int(os.environ.get("LOCAL_RANK", rank % torch.cuda.device_count()))
-        return World(rank, size, f"cuda:{local}")
-    return World(rank, size, "cpu")
+        return Place(rank, size, f"cuda:{local}")
+    return Place(rank, size, "cpu")
 
 
 @contextmanager
-def process_group(device: str | None = None) -> Iterator[World]:
+def process_group(device: str | None = None) -> Iterator[Place]:
     """Join the process group ``torchrun`` describes in the environment (``WORLD_SIZE``,
     ``RANK``, ``MASTER_ADDR``, ...) for the duration of the block; without it, or with one
-    process, join nothing. Yields this process's ``World``."""
+    process, join nothing. Yields this process's ``Place``."""
     device = device or default_device()
     size = int(os.environ.get("WORLD_SIZE", "1"))
     if size <= 1 or (tdist.is_available() and tdist.is_initialized()):
-        yield current_world(device)
+        yield current_place(device)
         return
     if not tdist.is_available():
         raise HaloError("this torch build has no torch.distributed: cannot train on several ranks")
@@ -134,20 +134,20 @@ def process_group(device: str | None = None) -> Iterator[World]:
         torch.cuda.set_device(int(os.environ.get("LOCAL_RANK", "0")))
     tdist.init_process_group(backend)
     try:
-        yield current_world(device)
+        yield current_place(device)
     finally:
         tdist.destroy_process_group()
 
 
-def wrap(model: torch.nn.Module, world: World) -> torch.nn.Module:
-    """``model`` on ``world.device``, inside ``DistributedDataParallel`` when there are
+def wrap(model: torch.nn.Module, place: Place) -> torch.nn.Module:
+    """``model`` on ``place.device``, inside ``DistributedDataParallel`` when there are
     several ranks (which also copies rank 0's weights to every rank)."""
-    model = model.to(world.device)
-    if not world.distributed:
+    model = model.to(place.device)
+    if not place.distributed:
         return model
     from torch.nn.parallel import DistributedDataParallel
 
-    ids = [torch.device(world.device).index] if world.device.startswith("cuda") else None
+    ids = [torch.device(place.device).index] if place.device.startswith("cuda") else None
     return DistributedDataParallel(model, device_ids=ids)
 
 

@@ -42,7 +42,7 @@ from halo_vrp.errors import HaloError
 from halo_vrp.routing.base import route_allocation
 from halo_vrp.train.config import RECIPES, TrainConfig
 from halo_vrp.train.curriculum import sample_batch
-from halo_vrp.train.distributed import World, current_world, on_device, unwrap, wrap
+from halo_vrp.train.distributed import Place, current_place, on_device, unwrap, wrap
 from halo_vrp.train.reinforce import reinforce_loss
 from halo_vrp.train.views import sample_views
 
@@ -81,18 +81,18 @@ def _router():
 
 
 def train_step(
-    model, optimizer, cfg: TrainConfig, step: int, router, world: World | None = None
+    model, optimizer, cfg: TrainConfig, step: int, router, place: Place | None = None
 ) -> tuple[float, float]:
     """One REINFORCE step on the batch of ``step``; returns (mean sampled makespan, loss) of
     this rank's share of it.
 
     ``model``: the network, or its ``DistributedDataParallel``
-    wrapper when ``world`` has several ranks (whose backward pass averages the gradients);
-    ``world``: this process's place in the run (default: the only process, on the CPU).
+    wrapper when ``place`` has several ranks (whose backward pass averages the gradients);
+    ``place``: this process's place in the run (default: the only process, on the CPU).
     """
-    world = world or World()
-    rng = np.random.default_rng(world.seed(cfg.seed, step))
-    b = world.share(cfg.batch_size)
+    place = place or Place()
+    rng = np.random.default_rng(place.seed(cfg.seed, step))
+    b = place.share(cfg.batch_size)
     if cfg.instances == "local-views":
         tasks, starts, ends = sample_views(rng, b)
     else:
@@ -101,7 +101,7 @@ def train_step(
         )
     gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
     k, n = cfg.samples, tasks.shape[1]
-    if model is unwrap(model) and world.device == "cpu":  # one process: the plain path
+    if model is unwrap(model) and place.device == "cpu":  # one process: the plain path
         logp = log_probs(model, tasks, starts, ends, load_rounds=0)  # (B, N, M)
     else:  # through the wrapper (its hooks sync the gradients); sampling and routing on the CPU
         logp = log_probs(
@@ -110,7 +110,7 @@ def train_step(
             starts,
             ends,
             load_rounds=0,
-            forward=lambda g: model(on_device(g, world.device)).cpu(),
+            forward=lambda g: model(on_device(g, place.device)).cpu(),
         )
     assign = sample_assignments(logp, k, gen)  # (B, K, N)
     chosen = torch.gather(logp[:, None].expand(b, k, n, -1), 3, assign[..., None])[..., 0]
@@ -221,10 +221,10 @@ def train(
         instance generation, sampling, routing and validation stay on the CPU.
     """
     cfg = config
-    world = current_world(device)
-    world.share(cfg.batch_size)  # fails early when the batch does not split over the ranks
+    place = current_place(device)
+    place.share(cfg.batch_size)  # fails early when the batch does not split over the ranks
     out = Path(out_dir)
-    if world.is_main:
+    if place.is_main:
         out.mkdir(parents=True, exist_ok=True)
     ckpt_path, log_path = out / "checkpoint.pt", out / "log.csv"
     threads = torch.get_num_threads()
@@ -242,7 +242,7 @@ def train(
     torch.manual_seed(cfg.seed)
     net = HaloNet(cfg.model_config)
     if cfg.init and not resume:
-        net.load_state_dict(_initial_weights(cfg, out, progress, world), strict=True)
+        net.load_state_dict(_initial_weights(cfg, out, progress, place), strict=True)
     start, best, wall0 = 0, float("inf"), 0.0
     optimizer_state = None
     rows: list[dict] = []
@@ -253,18 +253,18 @@ def train(
                 raise HaloError(f"nothing to resume: no {ckpt_path}")
             return _load_state(ckpt_path, cfg)
 
-        state = world.from_main(_read)  # rank 0 reads; every rank restarts from its step
+        state = place.from_main(_read)  # rank 0 reads; every rank restarts from its step
         net = model_from_checkpoint(state["model"], str(ckpt_path))
         optimizer_state = state["optimizer"]
         start, best, wall0 = state["step"], state["best_val"], state["wall_s"]
-        if world.is_main and log_path.is_file():
+        if place.is_main and log_path.is_file():
             with log_path.open() as f:
                 rows = [r for r in csv.DictReader(f) if int(r["step"]) <= start]
-    model = wrap(net, world)  # on the device before the optimizer sees its parameters
+    model = wrap(net, place)  # on the device before the optimizer sees its parameters
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     if optimizer_state is not None:
         optimizer.load_state_dict(optimizer_state)
-    if world.is_main:
+    if place.is_main:
         (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
         with log_path.open("w", newline="") as f:
             writer = csv.DictWriter(f, LOG_FIELDS)
@@ -278,10 +278,10 @@ def train(
     router.route(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 1, 2)), np.ones(1, np.int64))
     torch.set_num_threads(cfg.threads)
     val_sets = _validation_sets(cfg)
-    tb = _tensorboard(out, start if resume else None) if world.is_main else None
+    tb = _tensorboard(out, start if resume else None) if place.is_main else None
     end = cfg.steps if stop_after is None else min(cfg.steps, stop_after)
     bar = None
-    if progress and world.is_main:
+    if progress and place.is_main:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=cfg.steps, initial=start, desc=f"train {cfg.model}", unit="step")
@@ -290,17 +290,17 @@ def train(
     window: list[tuple[float, float]] = []
     try:
         for step in range(start + 1, end + 1):
-            window.append(train_step(model, optimizer, cfg, step, router, world))
+            window.append(train_step(model, optimizer, cfg, step, router, place))
             if bar is not None:
                 bar.update(1)
             if step % cfg.val_every and step != end:
                 continue
             # every rank's share of the window, averaged (equal shares: the global means)
-            makespan, loss = world.mean(
+            makespan, loss = place.mean(
                 [float(np.mean([w[0] for w in window])), float(np.mean([w[1] for w in window]))]
             )
             window = []
-            if not world.is_main:
+            if not place.is_main:
                 continue
             torch.set_num_threads(cfg.threads)  # in case a library reset it
             vals = validate(_on_cpu(net), val_sets, router)
@@ -339,9 +339,9 @@ def train(
             numba.set_num_threads(numba_threads)
     net.eval()
     final = out / "final.pt"
-    if world.is_main:
+    if place.is_main:
         save_model(net, final, asdict(cfg))
-    world.barrier()  # every rank returns once the weights are written
+    place.barrier()  # every rank returns once the weights are written
     return final
 
 
@@ -352,7 +352,7 @@ def _on_cpu(net: HaloNet) -> HaloNet:
     return copy.deepcopy(net).cpu()
 
 
-def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, world: World) -> dict:
+def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, place: Place) -> dict:
     """The state dict of the weights ``cfg.init`` names: a recipe's ``best.pt`` (that recipe
     trained first, into ``out/<name>``, resuming it if it was cut short) or a model file.
     Rank 0 decides and reads; every rank trains the recipe together and gets the weights."""
@@ -362,9 +362,9 @@ def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, world: World) 
         def _todo() -> tuple[bool, bool]:
             return (first / "final.pt").is_file(), (first / "checkpoint.pt").is_file()
 
-        done, resume = world.from_main(_todo)
+        done, resume = place.from_main(_todo)
         if not done:
-            train(RECIPES[cfg.init], first, resume=resume, progress=progress, device=world.kind)
+            train(RECIPES[cfg.init], first, resume=resume, progress=progress, device=place.kind)
         path = first / "best.pt"
     else:
         path = Path(cfg.init)
@@ -375,4 +375,4 @@ def _initial_weights(cfg: TrainConfig, out: Path, progress: bool, world: World) 
             raise HaloError(f"{path} is not a {cfg.model!r} network: cannot start from it")
         return start.state_dict()
 
-    return world.from_main(_read)
+    return place.from_main(_read)

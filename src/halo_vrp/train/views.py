@@ -4,8 +4,8 @@ Online, a robot allocates the tasks it knows among the few robots around it, whi
 somewhere in the square away from their depots, while the offline curriculum only shows robots
 at their depots. A local view here: a centre ``c`` uniform in the unit square; ``M`` robots,
 the first at ``c`` and the others uniform in the disc of radius ``rho`` around it, ``rho``
-drawn per batch from ``robot_radii`` (radio neighbours within ``tau = 0.05``, robots seen
-within ``r = 0.3``);
+drawn per batch from ``robot_radii`` (radio neighbours within ``comm_radius = 0.05``, robots seen
+within ``obs_radius = 0.3``);
 ``N`` tasks uniform in the disc of radius ``task_radius`` around ``c``; every robot's depot
 uniform in the square. Points are clipped to the square. Each robot's route runs from where it
 stands through its share to its depot, and the cost is the longest route, as online.

@@ -214,10 +214,10 @@ class CBBA(Policy):
     from their messages) and keeps its own bundle; its neighbours run theirs, over the same
     merged knowledge, and so reach the same split where their views agree.
 
-    A robot heads on to the task it was heading to while that task stays in its bundle: the
-    bundles of robots at the edge of each other's range can alternate step by step, and
-    with them the bundle's first task (at (10, 100), `tau` 0.3, seed 6, a robot swung between
-    two plans 0.05 from four of its tasks until the run's time limit).
+    A robot heads on to the task it was heading to while that task stays in its bundle: the bundles
+    of robots at the edge of each other's range can alternate step by step, and with them the
+    bundle's first task (at (10, 100), ``comm_radius`` 0.3, seed 6, a robot swung between two plans
+    0.05 from four of its tasks until the run's time limit).
 
     Parameters
     ----------

@@ -1,12 +1,12 @@
 """``halo-local``: the network on each robot's local subgraph, with silent nodes.
 
 The ego robot builds its local subgraph from itself and the radio neighbours it hears, runs the
-``online`` weights and routes its own share. A robot seen within ``r`` but not heard (a silent
-node) gets no share through the network (their views differ, so shares would get lost or
-doubled); instead the ego robot leaves a task to a silent robot that is nearer to it and sees
-it, a symmetric rule both reach without a message. With no robot node but the ego one the
-allocation is "all mine" (own-route), and a robot whose share is empty takes every known
-outstanding task, so no task stalls.
+``online`` weights and routes its own share. A robot seen within ``obs_radius`` but not heard (a
+silent node) gets no share through the network (their views differ, so shares would get lost or
+doubled); instead the ego robot leaves a task to a silent robot that is nearer to it and sees it, a
+symmetric rule both reach without a message. With no robot node but the ego one the allocation is
+"all mine" (own-route), and a robot whose share is empty takes every known outstanding task, so no
+task stalls.
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ class Loads:
         task once it sees it done.
         """
         near = np.hypot(*(view.task_positions - view.position).T) < view.obs_radius
-        free = near & (holder != view.robot) & ~member(holder, view.crashed, len(view.roster))
+        free = near & (holder != view.robot) & ~member(holder, view.crashed, len(view.fleet_depots))
         free[route] = False
         if not free.any():
             return route
@@ -54,14 +54,14 @@ class Loads:
         mine = route_length(view.position, view.depot, pts[route])
         # each holder's tasks, ascending: one stable sort instead of a scan per holder
         by_holder = np.argsort(holder, kind="stable")
-        bounds = np.searchsorted(holder[by_holder], np.arange(len(view.roster) + 1))
+        bounds = np.searchsorted(holder[by_holder], np.arange(len(view.fleet_depots) + 1))
         cap = self._caps(view, holder, where, in_route) if self.keep else None
         cheapest = np.full(len(pts), np.inf)  # each free task's detour into my route
         cheapest[free] = cheapest_insertion(pts[free], path)
         for j in np.unique(holder[free]).tolist():
             theirs = by_holder[bounds[j] : bounds[j + 1]]
             theirs = theirs[~in_route[theirs]]
-            start = where.get(j, view.roster[j])
+            start = where.get(j, view.fleet_depots[j])
             while len(theirs):
                 if cap is not None and mine + cheapest[theirs].min() + margin >= cap[j]:
                     break  # no task of j can pass the test below: its load is not routed
@@ -94,17 +94,17 @@ class Loads:
         at most the direct leg plus those round trips. At (100, 1000) this bound settled 60 % of
         the loads ``help`` priced, without a route.
         """
-        m = len(view.roster)
-        seen = view.roster.copy()  # where the ego robot puts each holder's path start
+        m = len(view.fleet_depots)
+        seen = view.fleet_depots.copy()  # where the ego robot puts each holder's path start
         for j, p in where.items():
             seen[j] = p
         held = np.flatnonzero((holder >= 0) & ~in_route)
         own = holder[held]
         pts = view.task_positions[held]
         trips = 2 * np.minimum(
-            np.hypot(*(pts - seen[own]).T), np.hypot(*(pts - view.roster[own]).T)
+            np.hypot(*(pts - seen[own]).T), np.hypot(*(pts - view.fleet_depots[own]).T)
         )
-        legs = np.hypot(*(seen - view.roster).T)
+        legs = np.hypot(*(seen - view.fleet_depots).T)
         # a relative slack: the router's float arithmetic may round a move's gain
         return (legs + np.bincount(own, weights=trips, minlength=m)) * (1 + 1e-9)
 
@@ -113,7 +113,7 @@ class Loads:
     ) -> tuple[np.ndarray, float]:
         """Holder ``j``'s route from ``start`` over ``theirs`` (indices into the view's tasks,
         ascending) to its depot, in visiting order, and its length."""
-        pts, home = view.task_positions, view.roster[j]
+        pts, home = view.task_positions, view.fleet_depots[j]
         key = (j, start.tobytes(), view.task_ids[theirs].tobytes())
         cache = self._cache
         if cache.get("time") != view.time:

@@ -9,8 +9,8 @@ a clock, so every robot gets the same bits). A point of the square then belongs 
 whose route holds the virtual task nearest to it, and each robot's virtual route length, scaled
 to ``N`` tasks, says when the fleet expects it to be done.
 
-This is the coordination a radio cannot give at ``tau = 0.05``: two robots that never meet still
-agree on who owns a task, because they computed the same table. The polish does most of the
+This is the coordination a radio cannot give at ``comm_radius = 0.05``: two robots that never meet
+still agree on who owns a task, because they computed the same table. The polish does most of the
 work (at 10 robots and 100 tasks, routing the real tasks by the split: 1.29 sweep-built and
 polished, 1.54 with the network alone); the policies ``halo`` and ``roster`` report the
 network-built and the sweep-built priors side by side.

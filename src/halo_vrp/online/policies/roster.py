@@ -57,8 +57,8 @@ class Roster(Policy):
     patience
         An owner is overdue after ``patience`` times its expected route length, and a robot
         explores beyond its own part after ``patience`` times the longest one: long enough
-        that robots do not scatter to explore work their owners are doing (docs: design
-        decisions).
+        that robots do not scatter to explore work their owners are doing (docs/design.md,
+        "Patience").
     on_the_way
         The robot also takes tasks held by others whose cheapest insertion into its route costs
         less than this many mean task spacings ``1 / sqrt(N)`` (they lie on its way); 0 turns it
@@ -68,7 +68,7 @@ class Roster(Policy):
         known tasks closer to it than this many mean task spacings; 0 turns it off.
     joint_per_task, joint_max
         Polish iterations of a joint plan, ``joint_per_task`` per task of the group's pool, at
-        least 20 and at most ``joint_max``.
+        least 20 and at most ``joint_max`` (docs/design.md, "Handovers stick").
     help_margin
         Planning alone, a robot takes a task in sight from a holder whose route is longer than
         its own plus the detour by more than this many mean task spacings; 0 turns it off.
@@ -122,15 +122,15 @@ class Roster(Policy):
         self.plan(toy_view())
 
     def standing_orders(
-        self, roster: np.ndarray, centres: np.ndarray, num_tasks: int
+        self, fleet_depots: np.ndarray, centres: np.ndarray, num_tasks: int
     ) -> StandingOrders | None:
         """Each robot's own cells, when it may roam, and the overdue times."""
-        prior = roster_prior(roster, num_tasks, self.prior)
-        cells = prior.owners(centres)[None] == np.arange(len(roster))[:, None]
+        prior = roster_prior(fleet_depots, num_tasks, self.prior)
+        cells = prior.owners(centres)[None] == np.arange(len(fleet_depots))[:, None]
         due = self.patience * prior.lengths
         # without the beacon, robots with nothing to do wait together here (module docstring)
         rally = np.array([0.5, 0.5])
-        return StandingOrders(cells, np.full(len(roster), due.max()), np.unique(due), rally)
+        return StandingOrders(cells, np.full(len(fleet_depots), due.max()), np.unique(due), rally)
 
     def holders(self, view: RobotView) -> np.ndarray:
         """Each known task's holder, shape ``(k,)``: its claim, else its owner in the prior."""
@@ -140,13 +140,13 @@ class Roster(Policy):
         return np.where(view.claims >= 0, view.claims, holder)
 
     def _roster_prior(self, view: RobotView):
-        """``roster_prior`` of the view's roster, kept while the roster array is the same
+        """``roster_prior`` of the view's fleet depots, kept while that array is the same
         object (it is, within a run): hashing the depots at every call was a visible share of
         a large run."""
         kept = self._prior_kept.get("prior")
-        if kept is None or kept[0] is not view.roster or kept[1] != view.num_tasks:
-            kept = (view.roster, view.num_tasks,
-                    roster_prior(view.roster, view.num_tasks, self.prior))  # fmt: skip
+        if kept is None or kept[0] is not view.fleet_depots or kept[1] != view.num_tasks:
+            kept = (view.fleet_depots, view.num_tasks,
+                    roster_prior(view.fleet_depots, view.num_tasks, self.prior))  # fmt: skip
             self._prior_kept["prior"] = kept
         return kept[2]
 
@@ -159,7 +159,7 @@ class Roster(Policy):
         own = holder == view.robot
         if own.any():
             return np.flatnonzero(own)
-        crashed = member(holder, view.crashed, len(view.roster))
+        crashed = member(holder, view.crashed, len(view.fleet_depots))
         return np.flatnonzero((self.patience * prior.lengths[holder] <= view.time) | crashed)
 
     def consensus_group(self, view: RobotView) -> tuple[np.ndarray, np.ndarray]:
@@ -175,7 +175,11 @@ class Roster(Policy):
                     ids.append(j)
                     pos.append(p)
         ids = np.asarray(ids, dtype=np.int64)
-        keep = ~member(ids, view.crashed, len(view.roster)) if len(view.roster) else ids >= 0
+        keep = (
+            ~member(ids, view.crashed, len(view.fleet_depots))
+            if len(view.fleet_depots)
+            else ids >= 0
+        )
         order = np.argsort(ids[keep], kind="stable")
         return ids[keep][order], np.asarray(pos, dtype=np.float64).reshape(-1, 2)[keep][order]
 
@@ -198,7 +202,7 @@ class Roster(Policy):
         member's plan, the plans stand (minus what is done); else ``joint_routes`` shares the
         pool out again.
         """
-        m = len(view.roster)
+        m = len(view.fleet_depots)
         holder = self.holders(view) if holder is None else holder
         pool = np.flatnonzero(member(holder, group, m))
         ids = view.task_ids[pool]
@@ -232,7 +236,7 @@ class Roster(Policy):
                        for seq in seqs]  # fmt: skip
             iterations = int(min(self.joint_max, max(20, self.joint_per_task * len(pool))))
             routes = joint_routes(
-                view.task_positions[pool], positions, view.roster[group], initial, iterations
+                view.task_positions[pool], positions, view.fleet_depots[group], initial, iterations
             )
             cache[key] = routes
         return pool, [pool[r] for r in routes]
@@ -302,6 +306,6 @@ def toy_view() -> RobotView:
         neighbour_depots=np.array([[0.9, 0.9]]),
         neighbour_plans=(np.zeros(0, np.int64),),
         neighbour_links=np.zeros((1, 1), bool),
-        roster=np.array([[0.5, 0.5], [0.9, 0.9]]),
+        fleet_depots=np.array([[0.5, 0.5], [0.9, 0.9]]),
         num_tasks=3,
     )

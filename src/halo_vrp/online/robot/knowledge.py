@@ -24,7 +24,7 @@ from halo_vrp.online.forks import fork
 class CoverageGrid:
     """Square cells of side at most ``r / 2`` over the unit square.
 
-    A cell counts as observed only when the whole cell lies within ``r`` of the robot (its
+    A cell counts as observed only when the whole cell lies within ``obs_radius`` of the robot (its
     farthest corner does), so a finished sweep means every point of the square was in view at
     some moment of it.
 
@@ -46,7 +46,8 @@ class CoverageGrid:
         return len(self.centres)
 
     def in_view(self, positions: np.ndarray) -> np.ndarray:
-        """Shape ``(M, C)``, bool: cells wholly within ``r`` of each position (shape ``(M, 2)``)."""
+        """Shape ``(M, C)``, bool: cells wholly within ``obs_radius`` of each position (shape
+        ``(M, 2)``)."""
         gap = np.abs(positions[:, None, :] - self.centres[None]) + 0.5 * self.cell
         return (gap**2).sum(-1) <= self.radius**2
 
@@ -235,17 +236,17 @@ class Knowledge:
         self.note_news(i, t)
 
     def merge(
-        self, src: np.ndarray, dst: np.ndarray, t: float, positions: np.ndarray, tau: float
+        self, src: np.ndarray, dst: np.ndarray, t: float, positions: np.ndarray, comm_radius: float
     ) -> None:
         """Message ``e`` takes what robot ``src[e]`` knew before the exchange to ``dst[e]``
-        (shape ``(E,)`` each); ``positions`` (shape ``(M, 2)``): where the robots were, ``tau``
-        the radio's range.
+        (shape ``(E,)`` each); ``positions`` (shape ``(M, 2)``): where the robots were,
+        ``comm_radius`` the radio's range.
 
         The result is what merging the messages one by one gives, in any order. Groups in
         which everyone heard everyone pool what they knew (``_pool``); the other messages carry
         their senders' rows from before.
         """
-        groups, within = _cliques(src, dst, positions, tau)
+        groups, within = _cliques(src, dst, positions, comm_radius)
         src, dst = src[~within], dst[~within]
         senders, row = np.unique(src, return_inverse=True)  # one copy of each sender's rows
         rows = [getattr(self, name)[senders] for name in CARRIED]
@@ -333,16 +334,16 @@ class Knowledge:
 
 
 def _cliques(
-    src: np.ndarray, dst: np.ndarray, positions: np.ndarray, tau: float
+    src: np.ndarray, dst: np.ndarray, positions: np.ndarray, comm_radius: float
 ) -> tuple[list[np.ndarray], np.ndarray]:
     """Groups of three or more robots in which every robot's message reached every other
     (robot ids ascending), and which messages are within one (shape ``(E,)``, bool).
 
-    A group is the robots of one square cell of diagonal just under ``tau`` (all within
+    A group is the robots of one square cell of diagonal just under ``comm_radius`` (all within
     radio range of each other) whose messages among them all arrived: the robots waiting
     together at the rally point.
     """
-    side = 0.99 * tau / np.sqrt(2.0)
+    side = 0.99 * comm_radius / np.sqrt(2.0)
     cells = np.floor(positions / side).astype(np.int64)
     cells -= cells.min(axis=0)
     cell = cells[:, 0] * (cells[:, 1].max() + 1) + cells[:, 1]  # (M,)

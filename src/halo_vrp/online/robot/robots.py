@@ -13,40 +13,15 @@ robots, the other rows holding what their last messages said.
 from __future__ import annotations
 
 import time as clock
-from dataclasses import dataclass
 
 import numpy as np
 
 from halo_vrp.errors import HaloError
-from halo_vrp.online.config import ACTIVE, DONE, HIDDEN, SimConfig
+from halo_vrp.online.config import DONE, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy, RobotView
 from halo_vrp.online.forks import fork
 from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
-
-
-@dataclass(frozen=True)
-class Message:
-    """One robot's message: what it knew before the exchange, its plan and where it is.
-
-    Attributes
-    ----------
-    sender
-        The robot's id.
-    position
-        Shape ``(2,)``.
-    plan
-        Shape ``(p,)``, int64: its current plan, task ids.
-    rows
-        Its ``Knowledge`` rows (``Knowledge.message``).
-    known_xy
-        Shape ``(k, 2)``: where its known tasks are (``rows[0]``'s true entries, ascending).
-    """
-
-    sender: int
-    position: np.ndarray
-    plan: np.ndarray
-    rows: tuple[np.ndarray, ...]
-    known_xy: np.ndarray
+from halo_vrp.online.robot.message import Message
 
 
 def _ids(seq) -> np.ndarray:
@@ -64,11 +39,11 @@ class Robots:
     Parameters
     ----------
     config
-        The mission, as robots know it: ``M``, ``N``, the hidden count, ``r``, ``tau``,
-        ``dt``; never the scenario's draws.
+        The mission, as robots know it: ``M``, ``N``, the hidden count, ``obs_radius``,
+        ``comm_radius``, ``dt``; never the scenario's draws.
     policy
         Plans each robot's route from its ``RobotView``.
-    roster
+    fleet_depots
         Shape ``(M, 2)``: every robot's depot, published before the mission.
     beacon
         Whether the mission-complete beacon exists (``halo_vrp.online.world``); without it
@@ -98,16 +73,16 @@ class Robots:
     """
 
     def __init__(
-        self, config: SimConfig, policy: Policy, roster: np.ndarray, *, beacon: bool
+        self, config: SimConfig, policy: Policy, fleet_depots: np.ndarray, *, beacon: bool
     ) -> None:
         m, n = config.num_robots, config.num_tasks
         self.config, self.policy, self.beacon = config, policy, beacon
-        self.roster = roster
+        self.fleet_depots = fleet_depots
         self.grid = CoverageGrid(config.obs_radius)
         self.hidden = n - config.num_initial
         self.knowledge = Knowledge(m, n, len(self.grid))
         self.task_xy = np.full((n, 2), np.nan)  # where the tasks any robot here knows are
-        self.pos = roster.copy()
+        self.pos = fleet_depots.copy()
         self.plans: list[list[int]] = [[] for _ in range(m)]
         self.planned_for = np.zeros((m, n), dtype=bool)  # the tasks each plan was made for
         self.memory: list[dict] = [{} for _ in range(m)]  # each robot's (RobotView.memory)
@@ -124,7 +99,7 @@ class Robots:
         self._did = np.zeros(m, dtype=bool)  # who did a task of its own since the last decide
         self._crashes = np.zeros(m, dtype=np.int64)  # crashes each robot knew at the last one
         self._busy = np.zeros(m, dtype=bool)  # whose plan was not empty after it
-        self.orders = policy.standing_orders(roster, self.grid.centres, n)
+        self.orders = policy.standing_orders(fleet_depots, self.grid.centres, n)
         self._wakes = [] if self.orders is None else sorted(self.orders.wake_times.tolist())
 
     # robots in this process answer every step: none goes silent or comes back
@@ -188,7 +163,7 @@ class Robots:
 
     def see_robots(self, who: np.ndarray, js: np.ndarray, positions: np.ndarray, t: float) -> None:
         """Robot ``who[s]`` sees robot ``js[s]`` at ``positions[s]`` at ``t``."""
-        resting = [self.roster[js]]
+        resting = [self.fleet_depots[js]]
         if not self.beacon and self.orders is not None and self.orders.rally is not None:
             resting.append(self.orders.rally)  # robots wait there too
         self.knowledge.see_robots(
@@ -342,17 +317,17 @@ class Robots:
             # looks like a silent one (the ego robot cannot tell them apart)
             seen = np.flatnonzero(kn.last_seen[i] == t)
             quiet = np.setdiff1d(seen, nb)
-            silent_pos, silent_dep = kn.seen_pos[i, quiet], self.roster[quiet]
+            silent_pos, silent_dep = kn.seen_pos[i, quiet], self.fleet_depots[quiet]
         return RobotView(
             time=t,
             robot=i,
             position=self.pos[i].copy(),
-            depot=self.roster[i],
+            depot=self.fleet_depots[i],
             task_ids=ids,
             task_positions=self.task_xy[ids],
             neighbour_ids=nb,
             neighbour_positions=npos,
-            neighbour_depots=self.roster[nb],
+            neighbour_depots=self.fleet_depots[nb],
             neighbour_plans=tuple(
                 _ids(self.plans[s]) if central else self._sent_ids(int(s), i) for s in nb
             ),
@@ -362,7 +337,7 @@ class Robots:
             silent_depots=silent_dep,
             obs_radius=cfg.obs_radius,
             comm_radius=cfg.comm_radius,
-            roster=self.roster,
+            fleet_depots=self.fleet_depots,
             num_tasks=cfg.num_tasks,
             crashed=np.flatnonzero(kn.known_crashed[i]),
             claims=kn.claim_by[i, ids],
@@ -413,7 +388,7 @@ class Robots:
         """Where robot ``i`` waits with nothing of its own to explore before it may roam."""
         rally = None if self.orders is None else self.orders.rally
         if self.beacon or rally is None:
-            return self.roster[i]
+            return self.fleet_depots[i]
         self.endings_parted = True  # the beacon world's robot waits at its depot
         return rally
 
@@ -453,25 +428,3 @@ class Robots:
                 if todo.any():
                     return todo
         return fresh if fresh.any() else cov < t
-
-
-def warm_up(policy: Policy) -> None:
-    """Compile what the robot side runs, on a toy mission of two robots and four tasks: the
-    policy's plans (``Policy.warm_up``) and the merge of a neighbour's message.
-
-    A robot process does this before it says hello: with numba's cache empty (a fresh install)
-    compiling takes 25 s (``own-route``) to 75 s (``halo``) on one core, and a robot that
-    spent its first step on it would have been taken for crashed.
-    """
-    policy.warm_up()
-    roster = np.array([[0.2, 0.2], [0.3, 0.2]])
-    robots = Robots(SimConfig(2, 4), policy, roster, beacon=True)
-    ids, where = np.arange(4), np.array([[0.1, 0.1], [0.9, 0.1], [0.5, 0.9], [0.4, 0.4]])
-    for i in range(2):
-        who = np.full(4, i)
-        others = (who[:1], np.array([1 - i]), roster[[1 - i]]) if robots.watches_robots else None
-        robots.sense(0.0, who[:1], roster[[i]], (who, ids, np.full(4, ACTIVE), where), others)
-    messages = [robots.message(i) for i in range(2)]
-    for i in range(2):
-        robots.hear(i, 0.0, [messages[1 - i]])
-    robots.decide(np.arange(2), 0.0)

@@ -9,5 +9,5 @@ starts a whole mission on loopback. Needs the ``onboard`` extra (Zenoh, MessageP
 DEADLINE_S = 10.0  # how long the world waits for a robot's message or answer, a phase
 # how long the world waits for its robots to say hello, and they for it to start: a robot
 # compiles its kernels first, on a fresh install 25 s (own-route) to 75 s (halo) on one core
-# (robot.robots.warm_up)
+# (robot.warm.warm_up)
 JOIN_S = 300.0

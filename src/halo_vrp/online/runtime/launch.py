@@ -13,7 +13,7 @@ from pathlib import Path
 from halo_vrp.errors import HaloError
 from halo_vrp.kernels import BuildError, built
 from halo_vrp.online.policies.registry import get_policy
-from halo_vrp.online.robot.robots import warm_up
+from halo_vrp.online.robot.warm import warm_up
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.transport import open_session
 

@@ -27,26 +27,27 @@ class Mission:
         A registered policy name (``halo_vrp.online.policies.registry``).
     config
         The mission's parameters; the world draws its scenario from them.
-    roster
+    fleet_depots
         Shape ``(M, 2)``: every robot's depot, published before the mission.
     """
 
     name: str
     policy: str
     config: SimConfig
-    roster: np.ndarray
+    fleet_depots: np.ndarray
 
     def __post_init__(self) -> None:
         if not re.fullmatch(r"[A-Za-z0-9_-]+", self.name):
             raise HaloError(f"mission name {self.name!r}: letters, digits, - and _ only")
-        if np.shape(self.roster) != (self.config.num_robots, 2):
+        if np.shape(self.fleet_depots) != (self.config.num_robots, 2):
             raise HaloError(
-                f"a roster of shape {np.shape(self.roster)} for {self.config.num_robots} robots"
+                f"fleet depots of shape {np.shape(self.fleet_depots)} for "
+                f"{self.config.num_robots} robots"
             )
 
     @classmethod
     def new(cls, config: SimConfig, policy: str, name: str = "mission") -> Mission:
-        """The mission of ``config`` (its roster from the scenario's draws)."""
+        """The mission of ``config`` (its fleet's depots from the scenario's draws)."""
         # the world's module: a robot process reads mission files, it never draws scenarios
         from halo_vrp.online.world.scenario import Scenario
 
@@ -58,7 +59,7 @@ class Mission:
             "name": self.name,
             "policy": self.policy,
             "config": asdict(self.config),
-            "roster": self.roster.tolist(),
+            "fleet_depots": self.fleet_depots.tolist(),
         }
         Path(path).write_text(json.dumps(doc, indent=1) + "\n")
 
@@ -71,8 +72,8 @@ class Mission:
                 raise HaloError(f"format {doc.get('format')!r}, expected {FORMAT}")
             name, policy = str(doc["name"]), str(doc["policy"])
             config = SimConfig(**doc["config"])
-            roster = np.asarray(doc["roster"], dtype=np.float64)
-            return cls(name, policy, config, roster)
+            fleet_depots = np.asarray(doc["fleet_depots"], dtype=np.float64)
+            return cls(name, policy, config, fleet_depots)
         except OSError as err:
             raise HaloError(f"cannot read the mission file {path}: {err.strerror}") from None
         except (ValueError, KeyError, TypeError, HaloError) as err:

@@ -15,7 +15,8 @@ import numpy as np
 
 from halo_vrp.kernels import use_ahead_of_time
 from halo_vrp.online.policies.registry import get_policy
-from halo_vrp.online.robot.robots import Robots, warm_up
+from halo_vrp.online.robot.robots import Robots
+from halo_vrp.online.robot.warm import warm_up
 from halo_vrp.online.runtime import JOIN_S
 from halo_vrp.online.runtime.mission import Mission
 from halo_vrp.online.runtime.ros import attachment, encode_path, graph_tokens, path_key
@@ -106,7 +107,9 @@ class RobotNode:
         """World ``world``'s robot side; the world before it is over and let go."""
         if world not in self.sides:
             cfg = self.mission.config
-            self.sides = {world: Robots(cfg, self.policy, self.mission.roster, beacon=world == 0)}
+            self.sides = {
+                world: Robots(cfg, self.policy, self.mission.fleet_depots, beacon=world == 0)
+            }
         return self.sides[world]
 
     def _observe(self, data: dict) -> None:

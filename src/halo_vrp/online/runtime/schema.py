@@ -11,7 +11,7 @@ Key expressions, under ``halo/<mission>/``:
 
 - ``robot/<id>/obs``: world to robot, what robot ``<id>`` observes this step;
 - ``robot/<id>/message``: robot to world, what it sends its neighbours (the world's radio
-  forwards it to the robots within ``tau``);
+  forwards it to the robots within ``comm_radius``);
 - ``robot/<id>/inbox``: world to robot, the messages that reached it this step;
 - ``robot/<id>/answer``: robot to world, its plan and intent after deciding;
 - ``robot/<id>/hello``: robot to world, robot ``<id>`` is listening (repeated until the world
@@ -26,7 +26,7 @@ import numpy as np
 
 from halo_vrp.errors import HaloError
 from halo_vrp.online.robot.knowledge import CARRIED
-from halo_vrp.online.robot.robots import Message
+from halo_vrp.online.robot.message import Message
 
 SCHEMA = 1
 

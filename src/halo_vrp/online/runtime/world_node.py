@@ -16,8 +16,8 @@ from halo_vrp.online.runtime.schema import MessageError, decode, encode, end_key
 from halo_vrp.online.runtime.stand_in import Link, RemoteRobots
 from halo_vrp.online.runtime.transport import Inbox, open_session
 from halo_vrp.online.simulator import combine
-from halo_vrp.online.world.mission import World
 from halo_vrp.online.world.scenario import Scenario
+from halo_vrp.online.world.truth import World
 
 log = logging.getLogger("halo.world")
 

@@ -1,6 +1,6 @@
 """The radio: which robots' messages reach which, as the world emulates it.
 
-Every ordered pair of alive robots within ``tau`` is a message, lost with probability ``p``.
+Every ordered pair of alive robots within ``comm_radius`` is a message, lost with probability ``p``.
 What a message carries and how a receiver merges it is the robot side's
 (``halo_vrp.online.robot.knowledge``).
 """
@@ -15,7 +15,7 @@ from halo_vrp.online.forks import fork
 
 
 class Radio:
-    """The mission's radio: range ``tau``, loss ``p`` and its own random stream.
+    """The mission's radio: range ``comm_radius``, loss ``p`` and its own random stream.
 
     Attributes
     ----------
@@ -24,7 +24,7 @@ class Radio:
     """
 
     def __init__(self, config: SimConfig) -> None:
-        self.tau, self.loss = config.comm_radius, config.message_loss
+        self.comm_radius, self.loss = config.comm_radius, config.message_loss
         # message loss has its own stream so both endings share the scenario's draws
         self.rng = np.random.default_rng([config.seed, 1])
         self.messages = self.delivered = 0
@@ -33,9 +33,9 @@ class Radio:
         """Senders and receivers (shape ``(E,)`` each) of this step's delivered messages among
         the alive robots (shape ``(a,)``) at ``pos`` (shape ``(M, 2)``)."""
         none = np.zeros(0, dtype=np.int64)
-        if len(alive) < 2 or self.tau <= 0:
+        if len(alive) < 2 or self.comm_radius <= 0:
             return none, none
-        pairs = cKDTree(pos[alive]).query_pairs(self.tau, output_type="ndarray")
+        pairs = cKDTree(pos[alive]).query_pairs(self.comm_radius, output_type="ndarray")
         if len(pairs) == 0:
             return none, none
         src = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])]

@@ -166,7 +166,7 @@ def test_simulate_policies_and_gif(tmp_path, policy):
 
 @pytest.mark.slow  # a bench of missions
 def test_bench_online_smoke(tmp_path):
-    args = ["bench", "online", "--fleets", "2x6", "--seeds", "1", "--no-tau", "--no-faults"]
+    args = ["bench", "online", "--fleets", "2x6", "--seeds", "1", "--no-radio", "--no-faults"]
     args += ["--policies", "halo,own-route", "--jobs", "1", "--output-dir", str(tmp_path)]
     assert main(args) == 0
     rows = (tmp_path / "online.csv").read_text().splitlines()
@@ -204,7 +204,7 @@ def test_bench_online_smoke(tmp_path):
 
 @pytest.mark.slow  # a bench of missions
 def test_bench_online_resumes_a_killed_run(tmp_path, capsys):
-    args = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-tau", "--no-faults"]
+    args = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-radio", "--no-faults"]
     args += ["--policies", "greedy", "--jobs", "1", "--output-dir"]
     assert main([*args, str(tmp_path / "whole")]) == 0
     whole = (tmp_path / "whole" / "online.csv").read_text().splitlines()

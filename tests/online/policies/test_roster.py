@@ -85,16 +85,16 @@ def test_roster_prior_finds_a_crashed_owners_tasks(name):
 
 
 def _roster_view(time: float, robot: int = 0) -> RobotView:
-    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    fleet_depots = np.array([[0.1, 0.1], [0.9, 0.9]])
     tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75]])
     return _view(
         time=time,
         robot=robot,
-        position=roster[robot],
-        depot=roster[robot],
+        position=fleet_depots[robot],
+        depot=fleet_depots[robot],
         task_ids=np.arange(4),
         task_positions=tasks,
-        roster=roster,
+        fleet_depots=fleet_depots,
         num_tasks=4,
     )
 
@@ -188,7 +188,7 @@ def test_robots_spot_crashed_robots_they_see():
 
 def _pair_view(robot: int, memory=None, plans=None, ids=range(6)) -> RobotView:
     """Robots 0 and 1 of a two-robot fleet side by side, hearing each other, knowing alike."""
-    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    fleet_depots = np.array([[0.1, 0.1], [0.9, 0.9]])
     tasks = np.array([[0.15, 0.2], [0.2, 0.1], [0.85, 0.8], [0.9, 0.75], [0.5, 0.45], [0.45, 0.6]])
     here = np.array([[0.5, 0.5], [0.53, 0.5]])
     plans = plans or {0: np.zeros(0, np.int64), 1: np.zeros(0, np.int64)}
@@ -197,15 +197,15 @@ def _pair_view(robot: int, memory=None, plans=None, ids=range(6)) -> RobotView:
     return _view(
         robot=robot,
         position=here[robot],
-        depot=roster[robot],
+        depot=fleet_depots[robot],
         task_ids=ids,
         task_positions=tasks[ids],
         neighbour_ids=np.array([other]),
         neighbour_positions=here[other][None],
-        neighbour_depots=roster[other][None],
+        neighbour_depots=fleet_depots[other][None],
         neighbour_plans=(plans[other],),
         neighbour_links=np.zeros((1, 1), bool),
-        roster=roster,
+        fleet_depots=fleet_depots,
         num_tasks=6,
         plan=plans[robot],
         memory=memory,
@@ -282,17 +282,17 @@ def test_a_handed_over_task_stays_with_its_new_holder():
 def test_others_tasks_on_the_way_are_taken():
     from halo_vrp.online.policies.prior import roster_prior
 
-    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    fleet_depots = np.array([[0.1, 0.1], [0.9, 0.9]])
     # robot 0 heads home from (0.6, 0.6) to its task at (0.2, 0.2); (0.55, 0.55) lies on the
     # way, (0.9, 0.75) does not; both are robot 1's
     tasks = np.array([[0.2, 0.2], [0.55, 0.55], [0.9, 0.75]])
-    assert roster_prior(roster, 3).owners(tasks).tolist() == [0, 1, 1]
+    assert roster_prior(fleet_depots, 3).owners(tasks).tolist() == [0, 1, 1]
     view = _view(
         position=np.array([0.6, 0.6]),
-        depot=roster[0],
+        depot=fleet_depots[0],
         task_ids=np.array([7, 8, 9]),
         task_positions=tasks,
-        roster=roster,
+        fleet_depots=fleet_depots,
         num_tasks=3,
     )
     assert Roster(prior="halo").plan(view).tolist() == [8, 7]
@@ -317,8 +317,8 @@ def test_plans_are_claims_passed_on_by_messages():
 class _NoRally(Roster):
     """HALO whose robots wait at their depots in both worlds (no rally point)."""
 
-    def standing_orders(self, roster, centres, num_tasks):
-        return replace(super().standing_orders(roster, centres, num_tasks), rally=None)
+    def standing_orders(self, fleet_depots, centres, num_tasks):
+        return replace(super().standing_orders(fleet_depots, centres, num_tasks), rally=None)
 
 
 def test_rally_changes_only_the_ending_without_beacon():
@@ -355,17 +355,17 @@ def test_a_crashed_robot_in_sight_is_silent():
 
 
 def test_a_robot_helps_a_holder_whose_route_is_longer_than_its_own_plus_the_detour():
-    roster = np.array([[0.1, 0.1], [0.9, 0.9]])
+    fleet_depots = np.array([[0.1, 0.1], [0.9, 0.9]])
     # robot 1 holds every task: one 0.22 from robot 0, the others far around the square
     tasks = np.array(
         [[0.55, 0.65], [0.9, 0.1], [0.1, 0.9], [0.8, 0.5], [0.5, 0.95], [0.95, 0.3], [0.3, 0.95]]
     )
     view = _view(
         position=np.array([0.45, 0.45]),
-        depot=roster[0],
+        depot=fleet_depots[0],
         task_ids=np.arange(7),
         task_positions=tasks,
-        roster=roster,
+        fleet_depots=fleet_depots,
         num_tasks=100,  # a task spacing of 0.1: the margin is 0.5, the idle reach 0.1
         claims=np.ones(7, np.int64),
     )

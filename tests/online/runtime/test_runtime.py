@@ -9,7 +9,8 @@ import pytest
 from halo_vrp.errors import HaloError
 from halo_vrp.online import SimConfig, simulate
 from halo_vrp.online.policies.registry import get_policy
-from halo_vrp.online.robot.robots import Message, warm_up
+from halo_vrp.online.robot.message import Message
+from halo_vrp.online.robot.warm import warm_up
 from halo_vrp.online.runtime import schema
 from halo_vrp.online.runtime.launch import free_endpoint, robot_groups, run_mission
 from halo_vrp.online.runtime.mission import Mission
@@ -83,7 +84,7 @@ def test_a_mission_file_round_trips_and_bad_ones_are_one_line(tmp_path):
     mission = Mission.new(SimConfig(3, 12, seed=2), "own-route", name="m-1")
     mission.write(tmp_path / "m.json")
     back = Mission.read(tmp_path / "m.json")
-    assert back.config == mission.config and np.array_equal(back.roster, mission.roster)
+    assert back.config == mission.config and np.array_equal(back.fleet_depots, mission.fleet_depots)
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(HaloError, match="mission file"):
         Mission.read(tmp_path / "bad.json")

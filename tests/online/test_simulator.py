@@ -1,6 +1,5 @@
 import json
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,8 +8,6 @@ from halo_vrp.errors import HaloError
 from halo_vrp.online import Greedy, OwnRoute, SimConfig, config, get_policy, simulate
 from halo_vrp.online.contract import RobotView
 from halo_vrp.online.policies.greedy import nearest_chain
-from halo_vrp.online.robot import knowledge
-from halo_vrp.online.robot.knowledge import CoverageGrid, Knowledge
 from halo_vrp.online.robot.robots import Robots
 
 SMALL = dict(num_robots=4, num_tasks=30)
@@ -185,135 +182,6 @@ def test_policies_plan_known_tasks():
     assert nearest_chain(np.zeros(2), np.zeros((0, 2))).tolist() == []
 
 
-def test_coverage_cells_wholly_in_view():
-    grid = CoverageGrid(0.3)
-    assert grid.cell <= 0.15
-    seen = grid.in_view(np.array([[0.5, 0.5]]))[0]
-    corners = np.abs(grid.centres - 0.5) + grid.cell / 2
-    assert (np.hypot(*corners[seen].T) <= 0.3 + 1e-12).all() and seen.any()
-
-
-def _central_greedy(starts, ends, tasks):
-    """Naive central sequential greedy: the (robot, task, place) giving the shortest path."""
-    paths = [[] for _ in starts]
-    left = set(range(len(tasks)))
-
-    def length(i, path):
-        pts = [starts[i], *tasks[path], ends[i]]
-        return sum(math.dist(a, b) for a, b in zip(pts, pts[1:], strict=False))
-
-    while left:
-        best = None
-        for i in range(len(starts)):
-            for j in sorted(left):
-                for pos in range(len(paths[i]) + 1):
-                    cand = paths[i][:pos] + [j] + paths[i][pos:]
-                    key = (round(length(i, cand), 9), i, j)
-                    if best is None or key < best[0]:
-                        best = (key, i, cand)
-        _, i, cand = best
-        paths[i] = cand
-        left -= set(cand)
-    return paths
-
-
-def test_cbba_fully_connected_is_central_greedy():
-    from halo_vrp.online import auction
-
-    rng = np.random.default_rng(0)
-    for trial in range(5):
-        r, k = 1 + trial % 4, 6 + 2 * trial
-        starts, ends, tasks = rng.random((r, 2)), rng.random((r, 2)), rng.random((k, 2))
-        got = auction(starts, ends, tasks, np.ones((r, r), dtype=bool))
-        assert got == _central_greedy(starts, ends, tasks)
-
-
-def test_cbba_disconnected_robots_plan_alone():
-    from halo_vrp.online import auction
-
-    rng = np.random.default_rng(1)
-    starts, tasks = rng.random((3, 2)), rng.random((8, 2))
-    got = auction(starts, starts, tasks, np.zeros((3, 3), dtype=bool))
-    # unlinked robots each take what they bid best on; no task is lost or doubled
-    assert sorted(sum(got, [])) == list(range(8))
-
-
-def test_cbba_past_awards_stand_unless_it_has_nothing():
-    from halo_vrp.online.policies.cbba import CBBA
-
-    tasks = np.array([[0.1, 0.5], [0.9, 0.5], [0.8, 0.6]])
-    view = RobotView(
-        time=1.0,
-        robot=0,
-        position=np.array([0.5, 0.5]),
-        depot=np.array([0.5, 0.5]),
-        task_ids=np.array([3, 4, 5]),
-        task_positions=tasks,
-        claims=np.array([7, 0, -1]),  # task 3 last claimed by robot 7, out of radio range
-    )
-    assert sorted(CBBA().plan(view).tolist()) == [4, 5]
-    assert sorted(CBBA(sticky=False).plan(view).tolist()) == [3, 4, 5]
-    # everything it knows is held by others: it takes it all rather than idle
-    held = replace(view, claims=np.array([7, 7, 8]))
-    assert sorted(CBBA().plan(held).tolist()) == [3, 4, 5]
-
-
-def test_cbba_heads_on_to_the_task_it_was_heading_to():
-    from halo_vrp.online.policies.cbba import CBBA
-
-    # alone at (0.5, 0.5), home at (0.1, 0.5): the bundle visits the nearer task 4 first,
-    # unless the robot was heading to 5
-    view = RobotView(
-        time=1.0,
-        robot=0,
-        position=np.array([0.5, 0.5]),
-        depot=np.array([0.1, 0.5]),
-        task_ids=np.array([4, 5]),
-        task_positions=np.array([[0.55, 0.5], [0.2, 0.5]]),
-    )
-    assert CBBA().plan(view).tolist() == [4, 5]
-    assert CBBA().plan(replace(view, plan=np.array([5, 4]))).tolist() == [5, 4]
-    assert CBBA().plan(replace(view, plan=np.array([9]))).tolist() == [4, 5]  # 9 is done
-
-
-@pytest.mark.slow  # a whole mission
-def test_cbba_at_the_edge_of_radio_range_completes():
-    # robots' bundles alternated step by step here, and one swung between two plans until the
-    # time limit
-    cfg = SimConfig(10, 100, hidden=0.0, comm_radius=0.3, obs_radius=0.3, seed=6)
-    assert simulate(cfg, "cbba").tasks_completed == 100
-
-
-def test_cbba_runs_in_the_simulator():
-    r = simulate(SimConfig(6, 30, hidden=0.5, comm_radius=0.3, message_loss=0.3, seed=1), "cbba")
-    assert r.complete and r.tasks_completed == 30
-
-
-def _nearest_chain_reference(start, points):
-    """The plain loop :func:`nearest_chain` compiles: one ``argmin`` per step."""
-    left = np.ones(len(points), dtype=bool)
-    order, here = [], start
-    for _ in range(len(points)):
-        j = int(np.argmin(np.where(left, np.hypot(*(points - here).T), np.inf)))
-        order.append(j)
-        left[j] = False
-        here = points[j]
-    return order
-
-
-def test_nearest_chain_matches_reference():
-    rng = np.random.default_rng(0)
-    for k in (1, 2, 7, 60, 400):
-        start, points = rng.random(2), rng.random((k, 2))
-        assert nearest_chain(start, points).tolist() == _nearest_chain_reference(start, points)
-    # ties (repeated points, a lattice seen from its centre) go to the lower index
-    ticks = np.arange(5) / 4.0
-    lattice = np.stack(np.meshgrid(ticks, ticks), axis=-1).reshape(-1, 2)
-    for points in (np.repeat(lattice, 2, axis=0), lattice[::-1].copy()):
-        start = np.array([0.5, 0.5])
-        assert nearest_chain(start, points).tolist() == _nearest_chain_reference(start, points)
-
-
 def _outcome_fields(outcome):
     d = dict(vars(outcome))
     d.pop("replan_ms")
@@ -375,7 +243,7 @@ class _LoopRobots(Robots):
                 still = (kn.last_seen[i, seen] >= t - dt - config.EPS) & (
                     np.abs(kn.seen_pos[i, seen] - p).max(axis=1) < config.EPS
                 )
-                away = np.abs(p - self.roster[seen]).max(axis=1) > config.EPS
+                away = np.abs(p - self.fleet_depots[seen]).max(axis=1) > config.EPS
                 if not self.beacon and self.orders.rally is not None:
                     away &= np.abs(p - self.orders.rally).max(axis=1) > config.EPS
                 new = seen[still & away & ~kn.known_crashed[i, seen]]
@@ -413,82 +281,8 @@ def test_world_matches_reference_loops(policy):
         assert sweeps[0] == sweeps[1]
 
 
-def _random_knowledge(rng, m=7, n=25, cells=9):
-    """A fleet's knowledge in a random but consistent state (done tasks known, bounds on
-    them finite), with ties in claim times."""
-    kn = Knowledge(m, n, cells)
-    kn.known[:] = rng.random((m, n)) < 0.4
-    kn.known_done[:] = kn.known & (rng.random((m, n)) < 0.5)
-    kn.done_t[kn.known_done] = rng.choice([0.3, 0.5, 0.9], size=int(kn.known_done.sum()))
-    kn.coverage[:] = np.where(rng.random((m, cells)) < 0.5, rng.random((m, cells)), -np.inf)
-    kn.known_crashed[:] = rng.random((m, m)) < 0.1
-    claimed = rng.random((m, n)) < 0.5
-    kn.claim_by[claimed] = rng.integers(0, m, size=int(claimed.sum()))
-    kn.claim_t[claimed] = rng.choice([0.1, 0.2], size=int(claimed.sum()))
-    return kn
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_a_batch_of_messages_merges_as_they_would_one_by_one_in_any_order(seed):
-    rng = np.random.default_rng(seed)
-    m, tau = 7, 0.2
-    kn = _random_knowledge(rng, m)
-    # robots 0-3 wait together and hear each other (a group the batch pools), the others apart
-    pos = np.vstack([np.full((4, 2), 0.5), rng.random((m - 4, 2))])
-    pairs = [(s, d) for s in range(m) for d in range(m) if s != d]
-    pairs = [p for p in pairs if (p[0] < 4 and p[1] < 4) or rng.random() < 0.4]
-    src, dst = (np.array(x, dtype=np.int64) for x in zip(*pairs, strict=True))
-    batch, single = kn.fork(), kn.fork()
-    batch.merge(src, dst, 1.0, pos, tau)
-    messages = {s: kn.message(s) for s in range(m)}
-    for e in rng.permutation(len(src)):
-        single.merge_message(messages[src[e]], dst[e], 1.0)
-    for name in (*knowledge.CARRIED, "crash_t", "sweep_start"):
-        assert np.array_equal(getattr(batch, name), getattr(single, name)), name
-
-
-def test_local_proof_runs_from_the_last_time_a_task_may_have_appeared():
-    from halo_vrp.online.world import World
-
-    def proof_start(hidden, done_t, crash_t=0.0):
-        robots = World(SimConfig(2, 10, hidden=hidden, seed=0), OwnRoute(), beacon=False).robots
-        kn = robots.knowledge
-        known = np.isfinite(done_t)
-        kn.known[0], kn.known_done[0], kn.done_t[0] = known, known, done_t
-        kn.crash_t[0] = crash_t
-        return robots.proof_start(0)
-
-    bounds = np.array([0.4, 0.1, 0.9, 0.3] + [np.inf] * 6)
-    # nothing hidden: no task can appear after the start, whatever completions it learns of
-    assert proof_start(0.0, bounds) == 0.0
-    # three hidden tasks, four known completions: the third-earliest one spawned the last
-    assert proof_start(0.3, bounds) == 0.4
-    # five hidden tasks, four known: another may still appear; from the latest known one
-    assert proof_start(0.5, bounds) == 0.9
-    assert proof_start(0.5, np.full(10, np.inf)) == 0.0
-    # a crash it learned of restarts the proof
-    assert proof_start(0.0, bounds, crash_t=1.5) == 1.5
-
-
-def test_messages_carry_when_tasks_were_done():
-    from halo_vrp.online.world import World
-
-    world = World(SimConfig(3, 10, comm_radius=0.2, seed=0), OwnRoute(), beacon=False)
-    world.pos[:] = [0.5, 0.5]
-    kn = world.robots.knowledge
-    kn.known[0, 4] = kn.known_done[0, 4] = True
-    kn.done_t[0, 4] = 0.7  # robot 0 did it then
-    kn.known[1, 4] = kn.known_done[1, 4] = True
-    kn.done_t[1, 4] = 1.5  # robot 1 saw it gone then
-    world.robots.move_to(np.arange(3), world.pos)
-    world.robots.exchange(2.0, *world.radio.deliveries(world.pos, np.arange(3)))
-    # robot 2 learns the tighter bound, robot 1 tightens its own, robot 0 keeps its own
-    assert kn.done_t[:, 4].tolist() == [0.7, 0.7, 0.7]
-    assert kn.known_done[2, 4]
-
-
 def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
-    from halo_vrp.online.world import mission as world
+    from halo_vrp.online.world import truth as world
 
     cfg = SimConfig(**SMALL)
     need = world.knowledge_bytes(cfg.num_robots, cfg.num_tasks, 1)

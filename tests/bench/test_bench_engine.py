@@ -15,7 +15,7 @@ from halo_vrp.bench.partial import read_partial
 from halo_vrp.cli import main
 from halo_vrp.errors import HaloError
 
-ONLINE = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-tau", "--no-faults"]
+ONLINE = ["bench", "online", "--fleets", "2x6", "--seeds", "2", "--no-radio", "--no-faults"]
 ONLINE += ["--policies", "halo,own-route,greedy,cbba"]
 OFFLINE = ["bench", "offline", "--suite", "paper", "--instances", "1", "--methods", "sweep,halo"]
 
@@ -164,7 +164,7 @@ def _kill_one_running(name: str, stop: threading.Event, killed: list[int]) -> No
 def test_ray_bench_survives_a_killed_worker(two_raylets, tmp_path):
     # runs of about a second each (the OR-Tools horizon re-solves at every completion), so
     # the kill lands in one
-    args = ["bench", "online", "--fleets", "3x12", "--seeds", "2", "--no-tau", "--no-faults"]
+    args = ["bench", "online", "--fleets", "3x12", "--seeds", "2", "--no-radio", "--no-faults"]
     args += ["--policies", "ortools-rh,halo", "--engine", "ray", "--address", two_raylets]
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=_kill_one_running, args=("run_one", stop, killed))

@@ -16,11 +16,11 @@ One ``World`` is one mission under one of two endings:
   home; if every alive robot is home (two steps running, nothing learned) with tasks left, it
   stops flagged ``"incomplete"``. Either world stops flagged ``"max_time"`` at ``config.max_time``.
 
-The world keeps the truth (where robots and tasks are, what is done, who crashed) and hands
-the robot side (``halo_vrp.online.robot.robots.Robots``) only observations. A step at time ``t``:
-crashed robots drop out; every alive robot senses (tasks within ``r``, and the places of known
-tasks now gone), then alive robots within ``tau`` swap what they knew at the start of the
-exchange (each directed message lost with probability ``p``); robots whose knowledge changed
+The world keeps the truth (where robots and tasks are, what is done, who crashed) and hands the
+robot side (``halo_vrp.online.robot.robots.Robots``) only observations. A step at time ``t``:
+crashed robots drop out; every alive robot senses (tasks within ``obs_radius``, and the places of
+known tasks now gone), then alive robots within ``comm_radius`` swap what they knew at the start of
+the exchange (each directed message lost with probability ``p``); robots whose knowledge changed
 replan; every robot spends ``dt`` of travel along its plan, then toward its exploration cell or
 home. Arrivals are resolved in time order: the first arrival does the task (and a hidden task
 appears), a later one is a duplicate arrival.
@@ -210,7 +210,7 @@ class World:
         return self._alive
 
     def _sightings(self, alive: np.ndarray) -> tuple[tuple, tuple | None]:
-        """What alive robots (shape ``(a,)``) see within ``r``: the appeared tasks, as flat
+        """What alive robots (shape ``(a,)``) see within ``obs_radius``: the appeared tasks, as flat
         ``(who, task, state, where)`` arrays, and, when the robot side watches them, the robots
         (``(who, robot, where)``; crashed ones included)."""
         r = self.config.obs_radius

@@ -11,7 +11,7 @@ from halo_vrp.allocator.model import load_network
 from halo_vrp.cli import main
 from halo_vrp.errors import HaloError
 from halo_vrp.train import TrainConfig, train
-from halo_vrp.train.distributed import World, current_world, unwrap, wrap
+from halo_vrp.train.distributed import Place, current_place, unwrap, wrap
 
 IGNORE = {"wall_s", "instances_per_s"}
 
@@ -27,14 +27,14 @@ def _same_weights(a, b) -> bool:
 
 
 def test_world_splits_the_batch_and_seeds_by_rank():
-    one, two = World(), World(rank=1, size=2)
+    one, two = Place(), Place(rank=1, size=2)
     assert one.share(16) == 16 and two.share(16) == 8
     assert one.seed(7, 3) == [7, 3]  # the single-process run's own seeding, unchanged
     assert two.seed(7, 3) == [7, 3, 1]
     with pytest.raises(HaloError, match="multiple of the process count"):
-        World(size=3).share(16)
+        Place(size=3).share(16)
     assert one.from_main(lambda: 5) == 5 and one.mean([1.0, 2.0]) == [1.0, 2.0]
-    assert current_world("cpu") == World()  # no process group: one process
+    assert current_place("cpu") == Place()  # no process group: one process
     net = torch.nn.Linear(2, 2)
     assert wrap(net, one) is net and unwrap(net) is net
 
@@ -52,7 +52,7 @@ def _forbidden(*args, **kwargs):
     raise AssertionError("a rank other than 0 wrote a file")
 
 
-def _rank(rank: int, world: int, init: str, out: str) -> None:
+def _rank(rank: int, size: int, init: str, out: str) -> None:
     """One rank of a 2-process gloo run: a whole run, and one killed at step 10 then resumed."""
     import torch.distributed as tdist
 
@@ -60,7 +60,7 @@ def _rank(rank: int, world: int, init: str, out: str) -> None:
 
     if rank:  # only rank 0 writes
         trainer.save_model = trainer._save_state = _forbidden
-    tdist.init_process_group("gloo", init_method=init, rank=rank, world_size=world)
+    tdist.init_process_group("gloo", init_method=init, rank=rank, world_size=size)
     try:
         cfg = TrainConfig.quick("default")
         train(cfg, f"{out}/full", device="cpu")
