@@ -56,6 +56,27 @@ def simulations():
 """
 
 
+# the offline solve's command line: the sweep, the halo decode (its load rounds), route times
+SOLVES = """
+from dataclasses import replace
+from halo_vrp import generate, solve
+
+def solves():
+    out = []
+    for n, m, depot in ((40, 3, "centre"), (90, 5, "uniform"), (60, 6, "per-robot")):
+        for seed in (0, 1):
+            inst = generate(n, m, seed=seed, depot=depot)
+            for method, extra in (("sweep", {}), ("halo", {}), ("halo", {"samples": 2})):
+                r = solve(inst, method, **extra)
+                out.append([r.method, [x.tolist() for x in r.solution.routes],
+                            r.solution.route_lengths().tolist()])
+    timed = replace(generate(30, 2, seed=4), service=[0.1] * 30, speeds=[1.0, 2.0])
+    r = solve(timed, "halo")
+    out.append([[x.tolist() for x in r.solution.routes], r.solution.route_lengths().tolist()])
+    return out
+"""
+
+
 def _ahead(code: str, env: dict | None = None) -> object:
     """What ``code``, run in a process that uses the ahead-of-time kernels, prints last."""
     done = subprocess.run(
@@ -75,6 +96,23 @@ def _here(source: str, name: str):
 def test_the_ahead_of_time_router_gives_the_jits_routes():
     got = _ahead(ROUTES + "print(json.dumps(routes()))")
     assert got == json.loads(json.dumps(_here(ROUTES, "routes")))
+
+
+def test_ahead_of_time_solves_equal_the_jits():
+    got = _ahead(SOLVES + "print(json.dumps(solves()))")
+    assert got == json.loads(json.dumps(_here(SOLVES, "solves")))
+
+
+def test_a_warm_sweep_solve_loads_no_numba(tmp_path):
+    for method in ("sweep", "halo"):
+        argv = ["-m", "halo_vrp", "solve", "--method", method, "--output-dir", str(tmp_path)]
+        done = subprocess.run([sys.executable, "-X", "importtime", *argv], capture_output=True,
+                              text=True, check=True)  # fmt: skip
+        loaded = {line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines()}
+        assert "numba" not in loaded and "torch" not in loaded and "scipy.optimize" not in loaded
+        assert (
+            tmp_path / f"default_n100_m5.{'sweep' if method == 'sweep' else 'halo-turns4'}.json"
+        ).exists()
 
 
 def test_ahead_of_time_simulations_equal_the_jits():

@@ -89,12 +89,13 @@ def route_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> floa
         return 0.0
     if len(points) < 128:  # at most 128 legs: numpy sums them in one block (_short_length)
         f64 = np.float64
-        return _short_length(np.asarray(start, f64), np.asarray(end, f64), np.asarray(points, f64))
+        c = np.ascontiguousarray
+        return _short_length(c(start, dtype=f64), c(end, dtype=f64), c(points, dtype=f64))
     path = np.concatenate([start[None], points, end[None]])
     return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
-@kernel()
+@kernel(signature="f8(f8[::1], f8[::1], f8[:, ::1])")
 def _short_length(start: np.ndarray, end: np.ndarray, points: np.ndarray) -> float:
     """``route_length`` of a path of at most 128 legs, compiled: the online planners call it
     tens of thousands of times a run, where numpy's dispatch took 20 times the arithmetic.

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import vrplib
 
-from halo_vrp.edge_weights import coordinate_costs, embed, unpack_matrix
+from halo_vrp.edge_weights import REFUSED_TYPES, coordinate_costs, embed, unpack_matrix
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance, check_costs
 from halo_vrp.solution import Solution
@@ -44,6 +44,8 @@ def read(
         they are float distances, as mTSPLib and the min-max literature use.
     """
     path = Path(path)
+    if path.is_dir():
+        raise HaloError(f"{path}: a directory, not an instance file")
     if not path.is_file():
         raise HaloError(f"{path}: no such file")
     try:
@@ -167,6 +169,8 @@ def _costs(data: dict, ids: dict, weights, tsplib_rounding: bool) -> tuple:
     """The file's coordinates ``(n, 2)`` (``None`` without any), checked costs ``(n, n)``
     (``None``: float Euclidean) and node count ``n``."""
     kind = str(data.get("edge_weight_type", "EUC_2D")).upper()
+    if kind in REFUSED_TYPES:  # before the coordinates, which may be 3-D
+        raise HaloError(f"EDGE_WEIGHT_TYPE {kind} ({REFUSED_TYPES[kind]}) is not supported")
     n = data.get("dimension")
     n = None if n is None else int(n)
     coords = None

@@ -15,6 +15,7 @@ the process runs numba's JIT, with the same results.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -47,9 +48,13 @@ SOURCES = (
     "halo_vrp.online.robot.knowledge",
     "halo_vrp.online.policies.greedy",
     "halo_vrp.online.policies.cbba",
+    "halo_vrp.baselines.sweep",
+    "halo_vrp.allocator.load_rounds",
+    "halo_vrp.instance",
 )
 
 _REGISTRY: dict[str, Kernel] = {}  # "module.function" -> its kernel, as declared
+_watchers: list[Callable[[str], None]] = []  # told of each first run (``watching``)
 _ahead: dict[str, Callable] | None = None  # export name -> checked extension function
 _LOCK = threading.RLock()
 
@@ -94,6 +99,9 @@ class Kernel:
         self._jitted = None
 
     def __call__(self, *args):
+        if self._compiled is None and _watchers:  # a first run: numba compiles or loads it
+            for watch in _watchers:
+                watch(self.py_func.__name__)
         return (self._compiled or self.compiled())(*args)
 
     def compiled(self) -> Callable:
@@ -135,6 +143,31 @@ def _global_names(code: CodeType) -> Iterator[str]:
     for const in code.co_consts:
         if isinstance(const, CodeType):
             yield from _global_names(const)
+
+
+@contextlib.contextmanager
+def watching(watch: Callable[[str], None]) -> Iterator[None]:
+    """Within the block, ``watch(name)`` is told of each kernel's first run in this process
+    (numba compiles it then, or loads it from its cache) and of the extension's build
+    (``"the ahead-of-time kernels"``): a progress bar's steps."""
+    _watchers.append(watch)
+    try:
+        yield
+    finally:
+        _watchers.remove(watch)
+
+
+def ahead_of_time() -> bool:
+    """Whether this process takes the kernels with a signature from the extension."""
+    return _ahead is not None
+
+
+def jit_has_run() -> bool:
+    """Whether numba's JIT already runs a kernel with a signature in this process (then it
+    stays in charge of them: ``use_ahead_of_time`` would refuse)."""
+    return any(k.signature and k._compiled is not None for k in _REGISTRY.values()) and (
+        _ahead is None
+    )
 
 
 def num_threads() -> int:
@@ -198,6 +231,8 @@ def built() -> Path:
         with open(folder.parent / f"{folder.name}.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             if not (folder / "manifest.json").exists():
+                for watch in _watchers:
+                    watch("the ahead-of-time kernels")
                 _build_into(folder)
     except OSError as e:
         raise BuildError(f"cannot write {folder.parent}: {e.strerror or e}") from None

@@ -100,6 +100,8 @@ def grid_map(blocked: np.ndarray, cell: float = 1.0) -> Map:
         raise HaloError(f"a grid map must be a 2-D array, got shape {blocked.shape}")
     if not cell > 0:
         raise HaloError(f"the cell size must be positive, got {cell}")
+    if blocked.all():
+        raise HaloError("the grid map has no free cell: every cell is an obstacle")
     h, w = blocked.shape
     free = ~blocked
     index = np.full((h, w), -1, np.int64)

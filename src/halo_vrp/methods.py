@@ -110,7 +110,7 @@ METHODS: dict[str, Method] = {
                "the network allocates, the router routes each robot's share"),
         Method("sweep", _sweep, False, False, _itself("sweep"), False,
                "cluster first (equal-cost sectors or a balanced assignment), route second"),
-        Method("ortools", _ortools, True, True, lambda instance: (), False,
+        Method("ortools", _ortools, True, True, _itself("ortools"), False,
                "OR-Tools routing with a global span cost on route times"),
         Method("lkh", _lkh, True, False, lambda instance: (), False,
                "LKH-3's min-max mTSP (the lkh extra)"),

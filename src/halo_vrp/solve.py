@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 
+from halo_vrp import memory
 from halo_vrp.budget import Budget
 from halo_vrp.errors import HaloError
 from halo_vrp.instance import Instance
@@ -53,6 +54,13 @@ class Result:
         }
 
 
+def solve_bytes(num_tasks: int, num_robots: int) -> int:
+    """About the peak memory of a solve of ``num_tasks`` tasks and ``num_robots`` robots, in
+    bytes: rows of ``N + 2`` per robot (the polish's routes and prefix sums, the router's padded
+    batch, the decode's scores over turns), some 128 bytes a robot and task."""
+    return 128 * num_robots * (num_tasks + 2)
+
+
 def options_of(options: SolveOptions | None, overrides: dict) -> SolveOptions:
     """``options`` (default: ``SolveOptions()``) with ``overrides`` by field name."""
     known = {f.name for f in fields(SolveOptions)}
@@ -81,6 +89,8 @@ def solve(
     with ``overrides`` of its fields by name (``solve(inst, time_limit=0.05)``), say how.
     """
     options = options_of(options, overrides)
+    m, n = instance.num_robots, instance.num_tasks
+    memory.require(solve_bytes(n, m), f"a solve of {m} robots and {n} tasks")
     name = default_method(instance) if method is None else method
     record = get_method(name)
     if not instance.symmetric and not record.asymmetric:
@@ -117,6 +127,8 @@ def warm_up(
     progress bar.
     """
     options = options or SolveOptions()
+    m, n = instance.num_robots, instance.num_tasks
+    memory.require(solve_bytes(n, m), f"a solve of {m} robots and {n} tasks")
     record = get_method(default_method(instance) if method is None else method)
     threads = solve_threads(instance.num_tasks, options.threads)
     steps = []
@@ -124,7 +136,9 @@ def warm_up(
         # the warm-up instance runs the network where the instance will: export or torch
         torch_net = name == "halo" and _exported_holds(instance.num_tasks, options.model) is False
         size = 6 if torch_net else 16
-        steps.append((name, options.model, record.polishes, instance.euclidean, threads, size))
+        places = len(instance.depots) > 1 or instance.starts is not None
+        step = (name, options.model, record.polishes, instance.euclidean, places, threads, size)
+        steps.append(step)
     steps = [step for step in steps if step not in _WARM]
     for done, step in enumerate(steps, 1):
         _warm_step(*step)
@@ -140,24 +154,31 @@ def _exported_holds(num_tasks: int, model: str) -> bool:
 
 
 def _warm_step(
-    name: str, model: str, polish: bool, euclidean: bool, threads: int, tasks: int
+    name: str, model: str, polish: bool, euclidean: bool, places: bool, threads: int, tasks: int
 ) -> None:
     """A solve of ``tasks`` tasks with the method ``name`` (then the polish) on ``threads``
-    threads, on coordinates or on a matrix: numba compiles or loads each kernel on first use,
-    per thread count (the router has a serial kernel and a parallel one, ``halo_vrp.threads``)
-    and per cost form."""
+    threads, on coordinates or on a matrix, with robots at one place or at several (the sweep's
+    assignments): numba compiles or loads each kernel on first use, per thread count (the
+    router has a serial kernel and a parallel one, ``halo_vrp.threads``) and per cost form."""
     from halo_vrp.generate import generate
 
     def tiny(depot: str) -> Instance:
         inst = generate(tasks, 2, seed=0, depot=depot, name="warm-up")
         return inst if euclidean else replace(inst, costs=inst.travel_matrix())
 
+    if name == "ortools":  # a first solution loads OR-Tools' libraries, a second on first use
+        from halo_vrp.baselines.ortools_minmax import ortools_routes
+
+        ortools_routes(tiny("centre"), 10.0, solution_limit=1)
+        return
     with pools(threads):
         solution, _ = METHODS[name].run(tiny("centre"), SolveOptions(model=model), Budget.steps(0))
-        if name == "sweep":  # and its greedy assignment, which anytime takes in a hurry
+        if name == "sweep" and places:  # the exact assignment (scipy's, slow to import) and
+            # the greedy one, which anytime takes in a hurry
             from halo_vrp.baselines.sweep import solve_sweep
 
-            solve_sweep(tiny("per-robot"), rotations=1, passes=1, exact_assignment=False)
+            for exact in (True, False):
+                solve_sweep(tiny("per-robot"), rotations=1, passes=1, exact_assignment=exact)
         if polish:  # by steps: a clock could stop it before its search loop compiles
             from halo_vrp.baselines.polish import polish as run_polish
 

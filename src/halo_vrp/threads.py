@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from halo_vrp.errors import HaloError
+from halo_vrp.kernels import ahead_of_time
 
 SERIAL_BELOW_TASKS = 200  # solves of fewer tasks run on one thread (module docstring)
 
@@ -32,7 +33,7 @@ def solve_threads(num_tasks: int, threads: int | None = None) -> int:
         if threads < 1:
             raise HaloError(f"threads must be at least 1, got {threads}")
         return threads
-    if num_tasks < SERIAL_BELOW_TASKS:
+    if num_tasks < SERIAL_BELOW_TASKS or ahead_of_time():  # the extension's kernels are serial
         return 1
     import numba  # loaded here, not at import: a robot process never needs it
 
@@ -45,19 +46,23 @@ def pools(threads: int) -> Iterator[None]:
 
     numba is capped at its launch-time ``NUMBA_NUM_THREADS``. With one thread the numba router
     runs its serial kernel, which wakes no pool at all. torch is set only when already imported:
-    a classical solve need not load it.
+    a classical solve need not load it; nor numba in an ahead-of-time process that has not
+    loaded it (the extension's kernels are serial).
     """
-    import numba
-
+    numba = None
+    if not ahead_of_time() or "numba" in sys.modules:
+        import numba
     torch = sys.modules.get("torch")
-    before_nb = numba.get_num_threads()
+    before_nb = numba.get_num_threads() if numba is not None else None
     before_torch = torch.get_num_threads() if torch is not None else None
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    if numba is not None:
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     if torch is not None:
         torch.set_num_threads(threads)
     try:
         yield
     finally:
-        numba.set_num_threads(before_nb)
+        if numba is not None:
+            numba.set_num_threads(before_nb)
         if torch is not None and before_torch is not None:
             torch.set_num_threads(before_torch)

@@ -336,3 +336,90 @@ def test_solutions_are_named_by_method_and_a_replaced_one_is_said(tmp_path, caps
         assert main([*args, "--output-dir", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["g.ortools.json", "g.sweep.json"]
     assert "replacing 1 of the same instance and method" in capsys.readouterr().out
+
+
+def test_bad_inputs_that_used_to_escape_are_one_error_line(tmp_path, capsys):
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    black = tmp_path / "black.png"
+    plt.imsave(black, np.zeros((8, 8)), cmap="gray")
+    a_file = tmp_path / "afile"
+    a_file.write_text("")
+    (tmp_path / "adir").mkdir()
+    cube = tmp_path / "cube.tsp"
+    cube.write_text(
+        "NAME: c\nTYPE: TSP\nDIMENSION: 3\nEDGE_WEIGHT_TYPE: EUC_3D\nNODE_COORD_SECTION\n"
+        "1 0 0 0\n2 1 0 0\n3 0 1 1\nEOF\n"
+    )
+    out = str(tmp_path / "out")
+    for argv, message in (
+        (["map", "grid", str(black), "--tasks", "3", "--robots", "1", "--output",
+          str(tmp_path / "b.npz")], "no free cell"),
+        (["solve", "--output-dir", str(a_file)], "afile: a file, not a folder"),
+        (["solve", "--robots", "1000000000", "--output-dir", out],
+         "a solve of 1000000000 robots and 100 tasks needs about"),
+        (["generate", "--tasks", "5", "--robots", "2", "--output", str(tmp_path / "g.txt")],
+         "a .vrp/.tsp file, an .npz, or a directory"),
+        (["solve", str(tmp_path / "adir"), "--robots", "2", "--output-dir", out],
+         "adir: a directory, not an instance file"),
+        (["solve", str(cube), "--robots", "2", "--output-dir", out],
+         "EUC_3D (3-D coordinates) is not supported"),
+        (["solve", "--time-limit", "-1", "--output-dir", out], "time limit must be above 0"),
+    ):  # fmt: skip
+        capsys.readouterr()
+        assert _exit_code(argv) == 2, argv
+        line = _error_line(capsys)
+        assert line.startswith("halo: error:") and message in line, (argv, line)
+    assert not (tmp_path / "g.txt").exists()
+
+
+def test_the_asymmetric_refusal_names_its_file(tmp_path, capsys):
+    import numpy as np
+
+    path = tmp_path / "oneway.npz"
+    np.savez(path, dist=np.array([[0, 1, 9], [9, 0, 1], [1, 9, 0]], float), vehicles=1)
+    argv = ["solve", str(path), "--method", "anytime", "--output-dir", str(tmp_path / "o")]
+    assert main(argv) == 2
+    assert f"{path}: method anytime needs symmetric costs" in _error_line(capsys)
+
+
+def test_check_recomputes_every_route_length(tmp_path, capsys):
+    path = _matrix_file(tmp_path, GOOD)
+    out = tmp_path / "out"
+    assert main(["solve", path, "--method", "sweep", "--output-dir", str(out)]) == 0
+    solved = out / "m.sweep.json"
+    data = json.loads(solved.read_text())
+    longest = data["route_lengths"].index(max(data["route_lengths"]))
+    data["route_lengths"][1 - longest] -= 0.5  # the shorter route: the makespan still holds
+    solved.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["check", path, str(solved)]) == 2
+    assert f"robot {1 - longest}'s route length" in _error_line(capsys)
+
+
+def test_a_batch_goes_on_past_a_failed_file(tmp_path, capsys, monkeypatch):
+    import numpy as np
+
+    from halo_vrp.baselines import ortools_minmax
+
+    files = []
+    for seed in range(3):
+        files.append(tmp_path / f"g{seed}.vrp")
+        main(["generate", "--tasks", "12", "--robots", "2", "--seed", str(seed), "--output",
+              str(files[-1])])  # fmt: skip
+    nan = tmp_path / "nan.npz"
+    np.savez(nan, locs=np.full((1, 5, 2), np.nan))
+    real = ortools_minmax.ortools_routes
+    # OR-Tools finds no solution for the first file in its time
+    monkeypatch.setattr(ortools_minmax, "ortools_routes", lambda inst, *a, **k: None
+                        if inst.name == "g0" else real(inst, *a, **k))  # fmt: skip
+    out = tmp_path / "out"
+    argv = ["solve", *map(str, [files[0], nan, *files[1:]]), "--robots", "2", "--method",
+            "ortools", "--time-limit", "0.2", "--output-dir", str(out)]  # fmt: skip
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("halo")]
+    assert len(err) == 2 and all(line.startswith("halo: error:") for line in err), err
+    assert "g0.vrp: OR-Tools found no solution" in err[1] and "nan.npz" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["g1.ortools.json", "g2.ortools.json"]

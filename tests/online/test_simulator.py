@@ -282,14 +282,15 @@ def test_world_matches_reference_loops(policy):
 
 
 def test_a_mission_too_large_for_the_memory_is_one_clear_error(monkeypatch):
+    from halo_vrp import memory
     from halo_vrp.online.world import truth as world
 
     cfg = SimConfig(**SMALL)
     need = world.knowledge_bytes(cfg.num_robots, cfg.num_tasks, 1)
-    monkeypatch.setattr(world, "available_bytes", lambda: need - 1)
-    with pytest.raises(HaloError, match="4 robots and 30 tasks needs about"):
+    monkeypatch.setattr(memory, "available_bytes", lambda: need - 1)
+    with pytest.raises(HaloError, match="4 robots and 30 tasks, for what the robots know, needs"):
         simulate(cfg, OwnRoute())
-    monkeypatch.setattr(world, "available_bytes", lambda: 100 * need)
+    monkeypatch.setattr(memory, "available_bytes", lambda: 100 * need)
     assert simulate(cfg, OwnRoute()).complete
 
 

@@ -116,13 +116,14 @@ def load_prices(
     service = np.zeros((b, n)) if service is None else np.broadcast_to(service, (b, n))
     speeds = np.ones((b, m)) if speeds is None else np.broadcast_to(speeds, (b, m))
     gains = load_gains(rounds)
+    contiguous = np.ascontiguousarray  # the ahead-of-time kernel takes C-contiguous arrays
     x = hull_rounds(
-        u,
-        view,
-        *(np.asarray(a, np.float64) for a in (task_xy, robot_xy, depot_xy)),
-        np.ascontiguousarray(service, np.float64),
-        np.ascontiguousarray(speeds, np.float64),
-        robot_mask.astype(np.bool_),
+        contiguous(u),
+        contiguous(view),
+        *(contiguous(a, np.float64) for a in (task_xy, robot_xy, depot_xy)),
+        contiguous(service, np.float64),
+        contiguous(speeds, np.float64),
+        contiguous(robot_mask, np.bool_),
         gains.astype(np.float64),
         True,
     ).astype(np.float32)  # (R, B, M)

@@ -119,7 +119,10 @@ def hull_load(assign, task_xy, robot_xy, depot_xy, seen, load) -> None:
 # ---- the rounds
 
 
-@kernel()
+@kernel(
+    signature="f8[:, :, ::1](f4[:, :, ::1], b1[:, :, ::1], f8[:, :, ::1], f8[:, :, ::1], "
+    "f8[:, :, ::1], f8[:, ::1], f8[:, ::1], b1[:, ::1], f8[::1], b1)"
+)
 def hull_rounds(
     u, view, task_xy, robot_xy, depot_xy, service, speed, robot_mask, gains, keep_best
 ) -> np.ndarray:

@@ -9,6 +9,8 @@ leave robots unused on large instances.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
@@ -53,12 +55,9 @@ def minmax_model(
     model = pywrapcp.RoutingModel(manager)
     transits = {}
     for speed, times in arcs.items():
-        arc_list = times.tolist()
-
-        def arc_time(from_index: int, to_index: int, arc_list=arc_list) -> int:
-            return arc_list[manager.IndexToNode(from_index)][manager.IndexToNode(to_index)]
-
-        transits[speed] = model.RegisterTransitCallback(arc_time)
+        # a matrix, not a Python callback: the same arcs and routes, 4-6 times faster (a
+        # callback is a Python call per arc OR-Tools evaluates)
+        transits[speed] = model.RegisterTransitMatrix(times.tolist())
     vehicle_transits = [transits[float(v)] for v in speeds]
     for i, transit in enumerate(vehicle_transits):
         model.SetArcCostEvaluatorOfVehicle(transit, i)
@@ -85,7 +84,7 @@ def ortools_routes(
         Robot ``i`` starts at ``instance.robot_starts[i]`` and ends at
         ``instance.robot_depots[i]``.
     time_limit
-        Wall-time limit of the search.
+        Wall-time limit of the call, the model's making included.
     solution_limit
         Stop after this many solutions (the first one counts); with a generous time limit the
         result then does not depend on wall time.
@@ -106,6 +105,7 @@ def ortools_routes(
     list of numpy.ndarray or None
         ``routes[i]``: robot ``i``'s task indices in visiting order.
     """
+    started = time.perf_counter()
     n, m = instance.num_tasks, instance.num_robots
     if n == 0:
         return [np.zeros(0, np.int64) for _ in range(m)]
@@ -120,7 +120,8 @@ def ortools_routes(
     params.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )
-    params.time_limit.FromMilliseconds(max(1, int(round(time_limit * 1000))))
+    left = time_limit - (time.perf_counter() - started)  # the model's making counts
+    params.time_limit.FromMilliseconds(max(1, int(round(left * 1000))))
     if solution_limit is not None:
         params.solution_limit = int(solution_limit)
     assignment = None
@@ -163,5 +164,5 @@ def solve_ortools(instance: Instance, time_limit: float = 10.0) -> Solution:
         return Solution(instance, [np.zeros(0, np.int64) for _ in range(instance.num_robots)])
     routes = ortools_routes(instance, time_limit)
     if routes is None:
-        raise HaloError(f"OR-Tools found no solution for {instance.name!r} in {time_limit} s")
+        raise HaloError(f"OR-Tools found no solution for {instance.name!r} in {time_limit:.3g} s")
     return Solution(instance, routes)

@@ -222,10 +222,12 @@ def _capacitated(cost: np.ndarray, caps: np.ndarray, order: np.ndarray | None = 
         return assign
     if order is None:
         order = np.argsort(cost, axis=None, kind="stable")
-    return _greedy(order, n, cost.shape[1], np.asarray(caps, np.int64))
+    return _greedy(
+        np.ascontiguousarray(order, np.int64), n, cost.shape[1], np.asarray(caps, np.int64)
+    )
 
 
-@kernel()
+@kernel(signature="i8[::1](i8[::1], i8, i8, i8[::1])")
 def _greedy(order: np.ndarray, n: int, m: int, caps: np.ndarray) -> np.ndarray:
     """``_capacitated`` beyond ``_LSA_MAX_TASKS``: the (task, robot) pairs in ``order`` (flat
     indices into the ``(n, m)`` cost, cheapest first), each task to the first robot with room.

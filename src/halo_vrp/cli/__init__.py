@@ -32,12 +32,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``halo ARGV`` (default: this process's arguments, as the ``halo`` command does) and
+    return its exit status."""
     parser = build_parser()
+    own_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     args.command_line = shlex.join(["halo", *argv])  # named in the results files it writes
+    # the process is the command's own (not a caller's, which keeps its kernels as they are)
+    args.own_process = own_process
     try:
-        args.func(args)
+        code = args.func(args)  # a command that can fail in part returns its status
     except HaloError as exc:
         print(f"halo: error: {exc}", file=sys.stderr)
         return 2
@@ -47,4 +52,4 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("halo: interrupted", file=sys.stderr)
         return 130
-    return 0
+    return code or 0

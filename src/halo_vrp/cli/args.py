@@ -17,6 +17,20 @@ def default_benchmarks() -> Path:
     return Path("../shared/benchmarks")
 
 
+def output_dir(path: str | Path) -> Path:
+    """The folder ``path``, made if it is not there; one ``HaloError`` line if it cannot be."""
+    from halo_vrp.errors import HaloError
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise HaloError(f"{out}: a file, not a folder for the results") from None
+    except OSError as exc:
+        raise HaloError(f"{out}: cannot make the folder ({exc.strerror})") from None
+    return out
+
+
 def int_at_least(minimum: int):
     """An argparse type: an integer of at least ``minimum``."""
 

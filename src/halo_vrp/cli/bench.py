@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from halo_vrp.cli.args import default_benchmarks, engine_options, positive_int
+from halo_vrp.cli.args import default_benchmarks, engine_options, output_dir, positive_int
 from halo_vrp.errors import HaloError
 
 
@@ -46,7 +46,7 @@ def _cmd_bench_offline(args: argparse.Namespace) -> None:
     run_offline(
         suite=args.suite,
         data_dir=Path(args.data),
-        out_dir=Path(args.output_dir),
+        out_dir=output_dir(args.output_dir),
         methods=args.methods.split(",") if args.methods else None,
         instances=args.instances,
         settings=args.settings.split(",") if args.settings else None,
@@ -87,7 +87,7 @@ def _cmd_bench_online(args: argparse.Namespace) -> None:
     if args.no_faults:
         plan["faults"] = ()
     bench_online(
-        args.output_dir,
+        output_dir(args.output_dir),
         seeds=args.seeds,
         jobs=args.jobs,
         resume=args.resume,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from halo_vrp.cli.args import field_flags, instance_options, positive_int
@@ -75,8 +76,10 @@ def _add_map(sub) -> None:
         m.set_defaults(func=_cmd_map)
 
 
-def read_instances(args: argparse.Namespace, paths: list[str]) -> list[tuple]:
-    """Every instance of ``paths`` with ``--speeds`` applied, each beside its file."""
+def read_instances(args: argparse.Namespace, paths: list[str], errors: list | None = None):
+    """Every instance of ``paths`` with ``--speeds`` applied, each beside its file, as a list of
+    ``(instance, path)``. ``errors``: a list that collects ``path: message`` for each file that
+    cannot be read, the others read on; ``None``: the first such file raises."""
     from dataclasses import replace
 
     import numpy as np
@@ -85,15 +88,22 @@ def read_instances(args: argparse.Namespace, paths: list[str]) -> list[tuple]:
 
     instances = []
     for path in paths:
-        for inst in io.read(path, args.robots, tsplib_rounding=args.tsplib_rounding):
-            if args.speeds is not None:
-                speeds = args.speeds * inst.num_robots if len(args.speeds) == 1 else args.speeds
-                if len(speeds) != inst.num_robots:
-                    raise HaloError(
-                        f"--speeds gives {len(speeds)} speeds for {inst.num_robots} robots"
-                    )
-                inst = replace(inst, speeds=np.asarray(speeds))
-            instances.append((inst, path))
+        try:
+            read = io.read(path, args.robots, tsplib_rounding=args.tsplib_rounding)
+            for inst in read:
+                if args.speeds is not None:
+                    m = inst.num_robots
+                    speeds = args.speeds * m if len(args.speeds) == 1 else args.speeds
+                    if len(speeds) != m:
+                        raise HaloError(
+                            f"{path}: --speeds gives {len(speeds)} speeds for {m} robots"
+                        )
+                    inst = replace(inst, speeds=np.asarray(speeds))
+                instances.append((inst, path))
+        except HaloError as exc:
+            if errors is None:
+                raise
+            errors.append(str(exc))
     return instances
 
 
@@ -109,26 +119,34 @@ def _solve_options(args: argparse.Namespace):
     return replace(options, **given)
 
 
-def _cmd_solve(args: argparse.Namespace) -> None:
+def _cmd_solve(args: argparse.Namespace) -> int:
+    """Solve every instance; each that fails gets its own error line and the others go on.
+    The exit status is 2 when any failed."""
     from tqdm import tqdm
 
     from halo_vrp import io
+    from halo_vrp.cli.args import output_dir
     from halo_vrp.generate import generate
     from halo_vrp.solve import solve
 
     options = _solve_options(args)
+    errors: list[str] = []
     if args.instances:
-        todo = read_instances(args, args.instances)
+        todo = read_instances(args, args.instances, errors)
     else:  # the embedded default: 100 tasks, 5 robots, where anytime starts from the network
         m = args.robots or 5
         todo = [(generate(100, m, seed=options.seed, name=f"default_n100_m{m}"), None)]
         print(f"no instance given: solving generated {todo[0][0].name}")
-    out = Path(args.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    _warm_up(todo[0][0], args.method, options)
+    out = output_dir(args.output_dir)
+    if todo:
+        _warm_up(todo, args.method, options, args.own_process)
     rows, replaced = [], 0
     for inst, source in tqdm(todo, desc="solving", unit="inst", disable=len(todo) < 2):
-        result = solve(inst, args.method, options)
+        try:
+            result = solve(inst, args.method, options)
+        except HaloError as exc:  # e.g. OR-Tools without a solution in time
+            errors.append(f"{source or inst.name}: {exc}" if source else f"{inst.name}: {exc}")
+            continue
         stem = f"{inst.name}.{result.method}"  # the method in the name: runs sit side by side
         replaced += (out / f"{stem}.json").exists()
         io.write_json(out / f"{stem}.json", result)
@@ -142,29 +160,38 @@ def _cmd_solve(args: argparse.Namespace) -> None:
             save_solution_plot(result.solution, picture, on_map=on_map, method=result.method)
         sol = result.solution
         rows.append((inst.name, result.method, sol.makespan(), sol.lower_bound(), result.runtime_s))
-    print(_table(rows))
-    again = f", replacing {replaced} of the same instance and method" if replaced else ""
-    print(f"wrote {len(rows)} solution(s) to {out} as <instance>.<method>.json{again}")
+    if rows:
+        print(_table(rows))
+        print(LOWER_BOUND_NOTE)
+        again = f", replacing {replaced} of the same instance and method" if replaced else ""
+        print(f"wrote {len(rows)} solution(s) to {out} as <instance>.<method>.json{again}")
+    for line in errors:
+        print(f"halo: error: {line}", file=sys.stderr)
+    return 2 if errors else 0
 
 
-def _warm_up(instance, method: str | None, options) -> None:
-    """Load (or, on first use, compile) the solve's kernels before its clock, and say so when
-    numba has nothing cached yet: that takes about a minute, once per installation."""
-    from tqdm import tqdm
-
-    from halo_vrp.routing import numba_router
+def _warm_up(instances: list, method: str | None, options, own_process: bool) -> None:
+    """Load (or, on first use, compile) the solve's kernels before its clock, behind a bar that
+    moves when that takes a while. In the command's own process, solves that run on one thread
+    take the ahead-of-time extension's kernels (the robot processes' own, built once), so that
+    a warm ``sweep`` or ``halo`` solve loads no numba."""
+    from halo_vrp import kernels
+    from halo_vrp.cli.progress import compile_bar
     from halo_vrp.solve import warm_up
+    from halo_vrp.threads import solve_threads
 
-    cache = Path(numba_router.__file__).parent / "__pycache__"
-    fresh = not any(cache.glob("numba_router.*.nbi"))
-    text = "first use: numba compiles its kernels, once per installation (about a minute)"
-    with tqdm(desc=text, unit="step", disable=not fresh, leave=False) as bar:
+    serial = all(solve_threads(inst.num_tasks, options.threads) == 1 for inst, _ in instances)
+    with compile_bar():
+        if serial and own_process and not kernels.jit_has_run():
+            kernels.use_ahead_of_time()
+        warm_up(instances[0][0], method, options)
 
-        def step(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done - bar.n)
 
-        warm_up(instance, method, options, progress=step)
+# the table's lower bound in words: its gap of tens of % is the bound's, not the routes'
+LOWER_BOUND_NOTE = (
+    "lower bd: the longest of the tasks' round trips from their nearest robot; weak when "
+    "robots share many tasks, so the gap overstates the distance to the optimum"
+)
 
 
 def _table(rows: list[tuple[str, str, float, float, float]]) -> str:
@@ -194,6 +221,7 @@ def _cmd_check(args: argparse.Namespace) -> None:
         data = json.loads(Path(args.solution).read_text())
         routes = data["routes"]
         claimed = float(data["makespan"])
+        claimed_lengths = np.asarray(data.get("route_lengths", []), dtype=np.float64)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise HaloError(f"{args.solution}: not a solve JSON ({type(exc).__name__})") from None
     row = {int(node): j for j, node in enumerate(inst.task_ids)}
@@ -203,11 +231,22 @@ def _cmd_check(args: argparse.Namespace) -> None:
         raise HaloError(f"{args.solution}: a route names a node that is no task") from None
     sol = Solution(inst, rows)
     sol.validate()
-    makespan = sol.makespan()
+    makespan, lengths = sol.makespan(), sol.route_lengths()
     if not np.isclose(makespan, claimed, rtol=1e-6, atol=1e-9):
         raise HaloError(
             f"{args.solution}: makespan {claimed} claimed, {makespan} under the instance's costs"
         )
+    if "route_lengths" in data:
+        if claimed_lengths.shape != lengths.shape:
+            raise HaloError(f"{args.solution}: {claimed_lengths.size} route lengths for "
+                            f"{lengths.size} robots")  # fmt: skip
+        off = ~np.isclose(lengths, claimed_lengths, rtol=1e-6, atol=1e-9)
+        if off.any():
+            i = int(np.argmax(off))
+            raise HaloError(
+                f"{args.solution}: robot {i}'s route length {claimed_lengths[i]} claimed, "
+                f"{lengths[i]} under the instance's costs"
+            )
     print(f"valid: every task once, makespan {makespan:.6f} recomputed from {args.instance}")
 
 
@@ -246,6 +285,7 @@ def _cmd_map(args: argparse.Namespace) -> None:
 
 def _cmd_generate(args: argparse.Namespace) -> None:
     from halo_vrp import io
+    from halo_vrp.cli.args import output_dir
     from halo_vrp.generate import generate
 
     out = Path(args.output)
@@ -269,7 +309,11 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         io.write_vrplib(out, instances[0])
         print(f"wrote {out}")
         return
-    out.mkdir(parents=True, exist_ok=True)
+    if out.suffix:
+        raise HaloError(
+            f"--output {out}: a .vrp/.tsp file, an .npz, or a directory (a name without a suffix)"
+        )
+    out = output_dir(out)
     for inst in instances:
         io.write_vrplib(out / f"{inst.name}.vrp", inst)
     print(f"wrote {len(instances)} instance(s) to {out}")

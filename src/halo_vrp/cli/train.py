@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from halo_vrp.cli.args import positive_int
+from halo_vrp.cli.args import output_dir, positive_int
 
 # halo_vrp.train.RECIPES and halo_vrp.train.reinforce.BASELINES, spelt out to keep torch out of
 # `halo --help` (a test checks that they agree)
@@ -57,7 +56,12 @@ def _cmd_train(args: argparse.Namespace) -> None:
     # under torchrun: one rank of a data-parallel run (rank 0 shows progress and prints)
     with process_group(args.device) as place:
         final = train(
-            config, Path(args.output_dir), resume=args.resume, progress=True, device=args.device
+            config,
+            output_dir(args.output_dir),
+            resume=args.resume,
+            progress=True,
+            device=args.device,
         )
         if place.is_main:
-            print(f"weights: {final}")
+            best = final.parent / "best.pt"
+            print(f"weights: {best} (the best validation, the file that ships), {final} (the last)")

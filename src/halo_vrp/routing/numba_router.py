@@ -579,6 +579,12 @@ class NumbaRouter:
         # is the same, without waking numba's thread pool
         threads = num_threads()
         kernel = _route_batch if threads > 1 else _route_batch_serial
+        # writable C arrays: numba compiles a kernel again for read-only arrays (an instance's
+        # are), which cost a solve 50 ms inside its budget after a warm-up on other arrays
+        starts, ends, tasks, costs, nodes, counts = (
+            np.require(a, requirements=("C", "W"))
+            for a in (starts, ends, tasks, costs, nodes, counts)
+        )
         return kernel(
             starts,
             ends,

@@ -28,12 +28,10 @@ appears), a later one is a duplicate arrival.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from scipy.spatial import cKDTree
 
-from halo_vrp.errors import HaloError
+from halo_vrp import memory
 from halo_vrp.online.config import ACTIVE, DONE, EPS, HIDDEN, SimConfig
 from halo_vrp.online.contract import Policy
 from halo_vrp.online.forks import fork
@@ -55,18 +53,6 @@ def knowledge_bytes(m: int, n: int, cells: int) -> int:
     senders' rows (``Knowledge.merge``): three times that.
     """
     return 3 * (27 * m * n + 25 * m * m + 8 * m * cells)
-
-
-def available_bytes() -> int:
-    """Memory this process may still take, in bytes (Linux ``MemAvailable``, else free pages)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
 
 
 class World:
@@ -118,12 +104,8 @@ class World:
         self.depots, self.tasks = sc.depots, sc.tasks
         self.crash_times = sc.crash_times.copy()  # a silent robot process crashes its robot
         self.grid = CoverageGrid(config.obs_radius)
-        need, have = knowledge_bytes(m, n, len(self.grid)), available_bytes()
-        if need > have:
-            raise HaloError(
-                f"a mission of {m} robots and {n} tasks needs about {need / 2**30:.1f} GiB for "
-                f"what the robots know; {have / 2**30:.1f} GiB is available"
-            )
+        need = knowledge_bytes(m, n, len(self.grid))
+        memory.require(need, f"a mission of {m} robots and {n} tasks, for what the robots know,")
         self.t = 0.0
         self.status = np.full(n, HIDDEN, dtype=np.int8)
         self.status[: config.num_initial] = ACTIVE
