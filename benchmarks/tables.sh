@@ -3,7 +3,7 @@
 #
 #   bash benchmarks/tables.sh [TABLE ...] [--data DIR]
 #
-# TABLE: router, seed3333, paper, generalisation, mtsplib, minmax, quality, costs, online
+# TABLE: router, seed3333, paper, generalisation, mtsplib, minmax, quality, budgets, costs, online
 # (default: all).
 # DIR: the folder of the public benchmark sets (default ../shared/benchmarks when present).
 # Each offline run is one worker process of one thread (numba and torch), two workers side by
@@ -19,7 +19,7 @@ while [ $# -gt 0 ]; do
     *) TABLES+=("$1"); shift ;;
   esac
 done
-[ ${#TABLES[@]} -gt 0 ] || TABLES=(router seed3333 paper generalisation mtsplib minmax quality costs online)
+[ ${#TABLES[@]} -gt 0 ] || TABLES=(router seed3333 paper generalisation mtsplib minmax quality budgets costs online)
 OUT=benchmarks/results
 LEARNED=halo-paper,halo-greedy,halo,halo+polish,anytime@sweep,anytime-1s
 for table in "${TABLES[@]}"; do
@@ -32,6 +32,7 @@ for table in "${TABLES[@]}"; do
       halo bench offline --suite "$table" "${DATA[@]}" \
         --methods "ortools-1s,sweep,sweep+polish,$LEARNED" --jobs 2 --output-dir "$OUT/offline_$table" ;;
     quality) python benchmarks/quality_time.py "${DATA[@]}" --jobs 2 ;;
+    budgets) python benchmarks/budgets.py "${DATA[@]}" ;;
     costs) python benchmarks/costs.py "${DATA[@]}" ;;
     online)
       halo bench online --fleets 10x100 --seeds 20 --jobs 2 --output-dir "$OUT/online_10x100" \
