@@ -87,10 +87,15 @@ def _ahead(code: str, env: dict | None = None) -> object:
 
 
 def _here(source: str, name: str):
+    """``source``'s ``name()`` here, on numba's JIT with one thread: its serial kernels, which
+    the extension holds (a parallel kernel may add a length's legs in another order)."""
+    from halo_vrp.threads import pools
+
     assert kernels._ahead is None  # the reference is numba's JIT
     scope: dict = {}
     exec(source, scope)
-    return scope[name]()
+    with pools(1):
+        return scope[name]()
 
 
 def test_the_ahead_of_time_router_gives_the_jits_routes():
