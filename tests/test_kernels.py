@@ -100,7 +100,14 @@ def _here(source: str, name: str):
 
 def test_the_ahead_of_time_router_gives_the_jits_routes():
     got = _ahead(ROUTES + "print(json.dumps(routes()))")
-    assert got == json.loads(json.dumps(_here(ROUTES, "routes")))
+    want = json.loads(json.dumps(_here(ROUTES, "routes")))
+    assert [order for order, _ in got] == [order for order, _ in want]
+    # the same orders; a length may differ in its last bit where numba compiled the kernel in
+    # this process rather than loading it from its cache (seen on a cold cache, one matrix
+    # route in 44: 3.8437002740214883 against 3.8437002740214887)
+    lengths = [np.array(length) for _, length in got], [np.array(length) for _, length in want]
+    for a, b in zip(*lengths, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-15, atol=0)
 
 
 def test_ahead_of_time_solves_equal_the_jits():
