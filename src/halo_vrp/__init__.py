@@ -7,7 +7,7 @@ so that the classical path starts quickly.
 """
 
 from importlib import import_module
-from importlib.metadata import version
+from importlib.metadata import PackageNotFoundError, version
 
 from halo_vrp.errors import HaloError
 from halo_vrp.generate import generate
@@ -17,7 +17,10 @@ from halo_vrp.solve import solve
 
 _LAZY = {"read": "halo_vrp.io"}
 __all__ = ["HaloError", "Instance", "Solution", "generate", "read", "solve"]
-__version__ = version("halo-vrp")  # written once, in pyproject.toml
+try:
+    __version__ = version("halo-vrp")  # written once, in pyproject.toml
+except PackageNotFoundError:  # a source tree on the path, not installed
+    __version__ = "0+unknown"
 
 
 def __getattr__(name: str):

@@ -31,7 +31,7 @@ import threading
 from collections.abc import Callable, Iterator
 from importlib import import_module
 from importlib.machinery import ExtensionFileLoader
-from importlib.metadata import version
+from importlib.metadata import PackageNotFoundError, version
 from importlib.util import module_from_spec, spec_from_file_location
 from pathlib import Path
 from types import CodeType
@@ -325,7 +325,11 @@ def _key() -> str:
     """This installation's build: the package's, numba's, numpy's (the extension is built
     against its C API) and Python's versions, the CPU, the source."""
     h = hashlib.sha256()
-    versions = (version("halo-vrp"), version("numba"), np.__version__, sys.version)
+    try:
+        package = version("halo-vrp")
+    except PackageNotFoundError:  # a source tree on the path, not installed: its source counts
+        package = "0+unknown"
+    versions = (package, version("numba"), np.__version__, sys.version)
     for part in (*versions, platform.machine(), _cpu()):
         h.update(part.encode() + b"\0")
     package = Path(__file__).parent
